@@ -1,0 +1,132 @@
+"""Everything the SPH tank needs to know, validated before any particle exists."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, asdict
+from typing import Optional
+
+from ..probes import Probe
+
+DIFFUSION_VARIANTS = ("molteni", "fourtakas", "none")
+SCHEMES = ("symplectic", "verlet")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A rectangular box on the tank bottom: x0 is its upstream face."""
+
+    x0: float
+    length: float
+    height: float
+
+    @property
+    def x1(self) -> float:
+        return self.x0 + self.length
+
+
+@dataclass(frozen=True)
+class SPHConfig:
+    """Geometry and numerics of one 2-D SPH wave tank.
+
+    Lengths in m, x from the piston's rest face, z up from the bottom.  The
+    fluid fills 0 < x < length, 0 < z < depth.  A damping zone covers
+    [length - damping_length, length] and scales velocities by
+    1 - dt*damping_beta*((x - x0)/(x1 - x0))**2 every step.
+    """
+
+    length: float
+    depth: float
+    dp: float
+    probes: tuple[Probe, ...] = ()
+    obstacle: Optional[Obstacle] = None
+    coefh: float = 1.2
+    coefsound: float = 20.0
+    cfl: float = 0.25
+    alpha: float = 0.01
+    delta: float = 0.1
+    diffusion: str = "fourtakas"
+    scheme: str = "symplectic"
+    damping_length: float = 0.0
+    damping_beta: float = 10.0
+    wall_height: Optional[float] = None
+    boundary_layers: int = 3
+    output_dt: float = 0.02
+    settle_time: float = 1.0
+    gravity: float = 9.81
+    rho0: float = 1000.0
+    gamma: float = 7.0
+    #: |rho/rho0 - 1| beyond this is divergence
+    max_density_ratio: float = 0.2
+    #: dt below this fraction of the initial dt is divergence
+    min_dt_fraction: float = 1e-3
+    #: rebuild the neighbour cells / reorder particles every this many steps
+    sort_every: int = 1
+
+    def __post_init__(self):
+        def need(cond, name, msg):
+            if not cond:
+                raise ValueError(f"SPHConfig.{name}: {msg} (got {getattr(self, name)!r})")
+
+        for name in ("length", "depth", "dp"):
+            v = getattr(self, name)
+            need(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, name, "must be a positive finite number")
+        need(self.dp <= self.depth / 10, "dp", f"must be at most depth/10 = {self.depth / 10:g} m")
+        need(self.length >= 10 * self.dp, "length", "must be at least 10 dp")
+        need(0 < self.cfl <= 1, "cfl", "must be in (0, 1]")
+        need(0.5 <= self.coefh <= 3.0, "coefh", "must be in [0.5, 3]")
+        need(self.coefsound >= 1, "coefsound", "must be >= 1")
+        need(self.alpha >= 0, "alpha", "must be >= 0")
+        need(self.delta >= 0, "delta", "must be >= 0 (0 switches density diffusion off)")
+        need(self.diffusion in DIFFUSION_VARIANTS, "diffusion", f"must be one of {DIFFUSION_VARIANTS}")
+        need(self.scheme in SCHEMES, "scheme", f"must be one of {SCHEMES}")
+        need(0 <= self.damping_length < self.length, "damping_length", f"must be in [0, length = {self.length:g})")
+        need(self.damping_beta >= 0, "damping_beta", "must be >= 0")
+        need(self.boundary_layers >= 1, "boundary_layers", "must be >= 1")
+        need(self.output_dt > 0, "output_dt", "must be > 0")
+        need(self.settle_time >= 0, "settle_time", "must be >= 0")
+        need(self.sort_every >= 1, "sort_every", "must be >= 1")
+        if self.wall_height is not None:
+            need(self.wall_height >= self.depth, "wall_height", "must be >= depth")
+        if self.obstacle is not None:
+            o = self.obstacle
+            if not (o.length > 0 and 0 < o.height < self.depth):
+                raise ValueError(f"SPHConfig.obstacle: length must be > 0 and 0 < height < depth, got {o}")
+            if not (0 < o.x0 and o.x1 < self.length - self.damping_length):
+                raise ValueError(
+                    f"SPHConfig.obstacle: must lie inside the tank before the damping zone "
+                    f"(0, {self.length - self.damping_length:g}) m, got x0={o.x0}, x1={o.x1}")
+        for p in self.probes:
+            if not (0 < p.x < self.length - self.damping_length):
+                raise ValueError(
+                    f"SPHConfig.probes: probe {p.name!r} at x = {p.x} m is outside the undamped tank "
+                    f"(0, {self.length - self.damping_length:g}) m")
+            if p.kind == "pressure" and not (0 <= p.z <= self.top):
+                raise ValueError(f"SPHConfig.probes: pressure probe {p.name!r} z = {p.z} m outside [0, {self.top:g}]")
+
+    # --- derived quantities --------------------------------------------------
+    @property
+    def h(self) -> float:
+        """Smoothing length, 2-D convention of the paper's solver: coefh*sqrt(2)*dp."""
+        return self.coefh * math.sqrt(2.0) * self.dp
+
+    @property
+    def c0(self) -> float:
+        return self.coefsound * math.sqrt(self.gravity * self.depth)
+
+    @property
+    def B(self) -> float:
+        return self.c0 ** 2 * self.rho0 / self.gamma
+
+    @property
+    def top(self) -> float:
+        """Height of the side walls (and the domain's ceiling)."""
+        return self.wall_height if self.wall_height is not None else 1.5 * self.depth + 4 * self.dp
+
+    @property
+    def mass(self) -> float:
+        return self.rho0 * self.dp * self.dp
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["probes"] = [p.as_dict() for p in self.probes]
+        return d
