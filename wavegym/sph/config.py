@@ -59,6 +59,8 @@ class SPHConfig:
     max_density_ratio: float = 0.2
     #: dt below this fraction of the initial dt is divergence
     min_dt_fraction: float = 1e-3
+    #: the piston may move this far (m) either way from rest; sizes the grid
+    piston_travel: float = 0.25
     #: rebuild the neighbour cells / reorder particles every this many steps
     sort_every: int = 1
 
@@ -84,6 +86,7 @@ class SPHConfig:
         need(self.boundary_layers >= 1, "boundary_layers", "must be >= 1")
         need(self.output_dt > 0, "output_dt", "must be > 0")
         need(self.settle_time >= 0, "settle_time", "must be >= 0")
+        need(self.piston_travel > 0, "piston_travel", "must be > 0")
         need(self.sort_every >= 1, "sort_every", "must be >= 1")
         if self.wall_height is not None:
             need(self.wall_height >= self.depth, "wall_height", "must be >= depth")

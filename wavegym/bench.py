@@ -1,0 +1,153 @@
+"""Solver throughput benchmark: ``wavegym bench`` or ``python -m wavegym.bench``.
+
+Prints particle-steps per second (one step = one full time step, i.e. two
+force evaluations for the Symplectic scheme) for a still-water tank at a few
+particle counts and for the reference piston tank (6 m x 0.4 m, dp 1 cm,
+h = 2 dp, Wendland, Symplectic, Molteni-Colagrossi delta 0.1, 3 boundary
+layers), with the thread count and the solver's memory per particle.  Each
+case runs ``repeat`` times; the median is reported.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+class _Sine:
+    """A plain piston sinusoid with a linear ramp (kept here so the benchmark
+    depends on nothing but the solver)."""
+
+    def __init__(self, period=1.0, amplitude=0.02, ramp=1.0):
+        self.om, self.a, self.ramp = 2 * math.pi / period, amplitude, ramp
+
+    def position(self, t):
+        r = min(t / self.ramp, 1.0) if t > 0 else 0.0
+        return self.a * r * math.sin(self.om * t)
+
+    def velocity(self, t):
+        if t <= 0:
+            return 0.0
+        if t < self.ramp:
+            return self.a * (math.sin(self.om * t) / self.ramp + (t / self.ramp) * self.om * math.cos(self.om * t))
+        return self.a * self.om * math.cos(self.om * t)
+
+
+def _cases(quick: bool):
+    """(name, dict of SPHConfig fields, moving piston?)"""
+    ref = dict(length=6.0, depth=0.4, dp=0.01, coefh=math.sqrt(2.0), diffusion="molteni", delta=0.1,
+               boundary_layers=3, scheme="symplectic", cfl=0.2, alpha=0.01)
+    cases = [("piston_tank_6m_dp1cm", ref, True)]
+    still_dps = (0.02, 0.01) if quick else (0.02, 0.01, 0.007)
+    for dp in still_dps:
+        cases.append((f"still_water_6m_dp{dp * 1000:g}mm", dict(ref, dp=dp), False))
+    if not quick:
+        cases.append(("piston_tank_6m_dp1cm_verlet", dict(ref, scheme="verlet"), True))
+    return cases
+
+
+def run_case(name, fields, moving, steps, repeat, backend="cpu"):
+    import numba
+
+    from .sph.config import SPHConfig
+    from .sph.tank import SPHTank
+
+    cfg = SPHConfig(settle_time=0.0, output_dt=1e9, **fields)
+    tank = SPHTank(cfg, motion=_Sine() if moving else None, backend=backend, cache_dir=False)
+    tank.settle()
+    # warm up (compilation, first-touch of memory) and get past the piston's start
+    tank.advance(0.02)
+    rates, secs = [], []
+    for _ in range(repeat):
+        s0 = tank.steps
+        t0 = time.perf_counter()
+        while tank.steps - s0 < steps:
+            tank._step(tank.time + 1.0, moving=moving)
+        el = time.perf_counter() - t0
+        n_steps = tank.steps - s0
+        secs.append(el)
+        rates.append(tank.n_particles * n_steps / el)
+    return {
+        "case": name,
+        "backend": backend,
+        "threads": numba.get_num_threads(),
+        "threading_layer": _threading_layer(),
+        "particles": tank.n_particles,
+        "fluid_particles": tank.n_fluid,
+        "steps": steps,
+        "repeat": repeat,
+        "seconds": statistics.median(secs),
+        "particle_steps_per_s": statistics.median(rates),
+        "particle_steps_per_s_min": min(rates),
+        "particle_steps_per_s_max": max(rates),
+        "force_evaluations_per_step": 2 if fields.get("scheme", "symplectic") == "symplectic" else 1,
+        "bytes_per_particle": tank.memory_bytes() / tank.n_particles,
+        "dt": tank.dt_last,
+    }
+
+
+def _threading_layer():
+    import numba
+
+    try:
+        return numba.threading_layer()
+    except ValueError:
+        return "not yet initialised"
+
+
+def throughput_file() -> Path:
+    from .sph.tank import default_cache_dir
+
+    return default_cache_dir() / "throughput.json"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="wavegym bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", action="store_true", help="print a JSON list, one object per case")
+    ap.add_argument("--steps", type=int, default=100, help="time steps per timed repeat (default 100)")
+    ap.add_argument("--repeat", type=int, default=5, help="timed repeats per case; the median is reported")
+    ap.add_argument("--quick", action="store_true", help="fewer cases")
+    ap.add_argument("--backend", default="cpu", choices=["cpu", "cuda"], help="solver backend")
+    ap.add_argument("--out", type=Path, default=None, help="also write the JSON list to this file")
+    ap.add_argument("--no-record", action="store_true",
+                    help="do not store the piston-tank figure for the planner's cost estimates")
+    args = ap.parse_args(argv)
+    if args.steps < 1 or args.repeat < 1:
+        ap.error("--steps and --repeat must be >= 1")
+    results = []
+    for name, fields, moving in _cases(args.quick):
+        r = run_case(name, fields, moving, args.steps, args.repeat, backend=args.backend)
+        results.append(r)
+        if not args.json:
+            print(f"{r['case']:32s} {r['backend']:4s} threads={r['threads']} N={r['particles']:7d} "
+                  f"{r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s (median of {r['repeat']}, "
+                  f"min {r['particle_steps_per_s_min'] / 1e6:.2f}, max {r['particle_steps_per_s_max'] / 1e6:.2f}) "
+                  f"{r['bytes_per_particle']:.0f} B/particle", flush=True)
+    if args.json:
+        print(json.dumps(results, indent=2))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(results, indent=2))
+    if not args.no_record:
+        ref = [r for r in results if r["case"] == "piston_tank_6m_dp1cm"]
+        if ref:
+            try:
+                f = throughput_file()
+                f.parent.mkdir(parents=True, exist_ok=True)
+                f.write_text(json.dumps({"particle_steps_per_s": ref[0]["particle_steps_per_s"],
+                                         "backend": args.backend, "threads": ref[0]["threads"],
+                                         "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}))
+            except OSError:
+                pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,407 @@
+"""CPU backend: Numba kernels over particle arrays kept sorted by cell.
+
+Every per-particle and per-pair loop is compiled (``parallel=True`` with
+``prange``); Python only sequences the kernels once per time step.  The pair
+physics comes from :mod:`wavegym.sph.kernels`, shared with the CUDA twin.
+
+Neighbour search: a uniform grid of square cells of side >= 2h (the kernel
+support).  Particles are counting-sorted by cell id ``cx * ncz + cz`` and the
+arrays physically reordered, so the three cells of one grid column are one
+contiguous index range and a particle's neighbours are near it in memory.
+"""
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+from numba import prange
+
+from . import kernels as K
+
+_inline = nb.njit(inline="always", cache=True, fastmath=False)
+w_kernel = _inline(K.wendland_w)
+grad_factor = _inline(K.wendland_grad_factor)
+tait = _inline(K.tait_pressure)
+sound = _inline(K.sound_speed)
+viscosity = _inline(K.monaghan_viscosity)
+hydro_drho = _inline(K.hydrostatic_density_difference)
+sponge = _inline(K.damping_factor)
+
+FLUID = 0
+
+jit = nb.njit(cache=True)
+pjit = nb.njit(cache=True, parallel=True)
+
+
+# --------------------------------------------------------------------------
+# neighbour grid
+# --------------------------------------------------------------------------
+@jit
+def cell_ids(x, z, xmin, zmin, inv_cell, ncx, ncz, cid):
+    """Cell id of every particle; returns how many fell outside the grid."""
+    n = x.shape[0]
+    outside = 0
+    for i in range(n):
+        xi = x[i]
+        zi = z[i]
+        if not (xi == xi and zi == zi):  # NaN
+            outside += 1
+            cid[i] = 0
+            continue
+        cx = int((xi - xmin) * inv_cell)
+        cz = int((zi - zmin) * inv_cell)
+        if cx < 0 or cx >= ncx or cz < 0 or cz >= ncz:
+            outside += 1
+            cx = min(max(cx, 0), ncx - 1)
+            cz = min(max(cz, 0), ncz - 1)
+        cid[i] = cx * ncz + cz
+    return outside
+
+
+@jit
+def counting_sort(cid, ncell, cell_start, cursor, perm):
+    """perm[k] = old index of the particle that goes to slot k; cell_start[c] = first slot of cell c."""
+    cell_start[:] = 0
+    for i in range(cid.shape[0]):
+        cell_start[cid[i] + 1] += 1
+    for c in range(ncell):
+        cell_start[c + 1] += cell_start[c]
+    for c in range(ncell):
+        cursor[c] = cell_start[c]
+    for i in range(cid.shape[0]):
+        c = cid[i]
+        perm[cursor[c]] = i
+        cursor[c] += 1
+
+
+@pjit
+def gather_f8(src, perm, dst):
+    for k in prange(perm.shape[0]):
+        dst[k] = src[perm[k]]
+
+
+@pjit
+def gather_i8(src, perm, dst):
+    for k in prange(perm.shape[0]):
+        dst[k] = src[perm[k]]
+
+
+# --------------------------------------------------------------------------
+# interactions: continuity (+ density diffusion) and momentum, fused
+# --------------------------------------------------------------------------
+@pjit
+def equation_of_state(rho, rho0, B, gamma, c0, p_rho, csound, inv_rho):
+    """Per-particle P/rho, sound speed and 1/rho, once per evaluation rather than per pair."""
+    for i in prange(rho.shape[0]):
+        r = rho[i]
+        inv_rho[i] = 1.0 / r
+        p_rho[i] = tait(r, rho0, B, gamma) / r
+        csound[i] = sound(r, rho0, c0, gamma)
+
+
+@nb.njit(cache=True, parallel=True, fastmath=True)
+def interact(x, z, u, w, rho, p_rho, csound, inv_rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz, reach,
+             mass, h, alpha_d, rho0, c0, alpha, delta, diffusion, g,
+             ax, az, drho, visc_max):
+    """Rates of change of every particle.
+
+    diffusion: 0 none, 1 Molteni-Colagrossi, 2 Fourtakas (dynamic density only).
+    Boundary particles (kind != 0) get only continuity from fluid neighbours
+    (dynamic boundary condition); fluid particles feel everything.  Density
+    diffusion acts between fluid particles only.
+    """
+    n = x.shape[0]
+    h_inv = 1.0 / h
+    r_max2 = 4.0 * h * h
+    eta2 = 0.01 * h * h
+    dcoef = 2.0 * delta * h * c0
+    for a in prange(n):
+        xa = x[a]
+        za = z[a]
+        ua = u[a]
+        wa = w[a]
+        ra = rho[a]
+        pra = p_rho[a]
+        ia = inv_rho[a]
+        ca = csound[a]
+        fluid_a = kind[a] == FLUID
+        sax = 0.0
+        saz = 0.0
+        sdr = 0.0
+        vmax = 0.0
+        cx = int((xa - xmin) * inv_cell)
+        cz = int((za - zmin) * inv_cell)
+        cx = min(max(cx, 0), ncx - 1)
+        cz = min(max(cz, 0), ncz - 1)
+        z_lo = max(cz - reach, 0)
+        z_hi = min(cz + reach, ncz - 1)
+        for ccx in range(max(cx - reach, 0), min(cx + reach + 1, ncx)):
+            base = ccx * ncz
+            b0 = cell_start[base + z_lo]
+            b1 = cell_start[base + z_hi + 1]
+            for b in range(b0, b1):
+                dx = xa - x[b]
+                dz = za - z[b]
+                r2 = dx * dx + dz * dz
+                if r2 >= r_max2 or b == a:
+                    continue
+                fluid_b = kind[b] == FLUID
+                if not fluid_a:
+                    if fluid_b:
+                        r = np.sqrt(r2)
+                        F = grad_factor(r, h_inv, alpha_d)
+                        sdr += mass * ((ua - u[b]) * dx + (wa - w[b]) * dz) * F
+                    continue
+                r = np.sqrt(r2)
+                F = grad_factor(r, h_inv, alpha_d)
+                dot_ur = (ua - u[b]) * dx + (wa - w[b]) * dz
+                rb = rho[b]
+                # continuity: m_b u_ab . grad W
+                sdr += mass * dot_ur * F
+                if diffusion != 0 and fluid_b:
+                    ddr = ra - rb
+                    if diffusion == 2:
+                        ddr -= hydro_drho(za, z[b], rho0, g, c0)
+                    # 2 delta h c0 (rho_a - rho_b) (r_ab . grad W)/r^2 V_b, with r_ab.gradW / r^2 = F
+                    sdr += dcoef * ddr * F * mass * inv_rho[b]
+                ib = inv_rho[b]
+                # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho
+                pterm = pra * ib + p_rho[b] * ia
+                if dot_ur < 0.0:
+                    mu = h * dot_ur / (r2 + eta2)
+                    pterm -= alpha * (ca + csound[b]) * mu / (ra + rb)
+                    if -mu > vmax:
+                        vmax = -mu
+                coef = -mass * pterm * F
+                sax += coef * dx
+                saz += coef * dz
+        drho[a] = sdr
+        if fluid_a:
+            ax[a] = sax
+            az[a] = saz - g
+        else:
+            ax[a] = 0.0
+            az[a] = 0.0
+        visc_max[a] = vmax
+
+
+# --------------------------------------------------------------------------
+# reductions: time step and health of the state, one pass
+# --------------------------------------------------------------------------
+@pjit
+def step_limits(ax, az, drho, rho, visc_max, kind, rho0, n_chunks, out):
+    """out[c] = (max |a|^2, max mu, max |rho/rho0 - 1| over fluid, NaN count) per chunk."""
+    n = ax.shape[0]
+    size = (n + n_chunks - 1) // n_chunks
+    for c in prange(n_chunks):
+        amax = 0.0
+        vmax = 0.0
+        dmax = 0.0
+        bad = 0.0
+        for i in range(c * size, min(n, (c + 1) * size)):
+            a2 = ax[i] * ax[i] + az[i] * az[i]
+            if not (a2 == a2) or not (drho[i] == drho[i]) or not (rho[i] == rho[i]):
+                bad += 1.0
+                continue
+            if kind[i] == FLUID:
+                if a2 > amax:
+                    amax = a2
+                d = abs(rho[i] / rho0 - 1.0)
+                if d > dmax:
+                    dmax = d
+            if visc_max[i] > vmax:
+                vmax = visc_max[i]
+        out[c, 0] = amax
+        out[c, 1] = vmax
+        out[c, 2] = dmax
+        out[c, 3] = bad
+
+
+# --------------------------------------------------------------------------
+# time integration (Symplectic, as DualSPHysics): predictor, corrector
+# --------------------------------------------------------------------------
+@pjit
+def predictor(x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt2,
+              piston_dx, piston_u, rho0):
+    for i in prange(x.shape[0]):
+        x0[i] = x[i]
+        z0[i] = z[i]
+        u0[i] = u[i]
+        w0[i] = w[i]
+        r0[i] = rho[i]
+        k = kind[i]
+        rho[i] = rho[i] + dt2 * drho[i]
+        if k == FLUID:
+            x[i] = x[i] + dt2 * u[i]
+            z[i] = z[i] + dt2 * w[i]
+            u[i] = u[i] + dt2 * ax[i]
+            w[i] = w[i] + dt2 * az[i]
+        else:
+            if rho[i] < rho0:
+                rho[i] = rho0
+            if k == 2:
+                x[i] = x[i] + piston_dx
+                u[i] = piston_u
+
+
+@pjit
+def corrector(x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt,
+              piston_dx, piston_u, rho0, damp_x0, damp_x1, beta):
+    for i in prange(x.shape[0]):
+        k = kind[i]
+        # rho^{n+1} = rho^n (2 - eps)/(2 + eps), eps = -(drho/rho)^{n+1/2} dt
+        eps = -drho[i] / rho[i] * dt
+        rho[i] = r0[i] * (2.0 - eps) / (2.0 + eps)
+        if k == FLUID:
+            un = u0[i] + dt * ax[i]
+            wn = w0[i] + dt * az[i]
+            x[i] = x0[i] + 0.5 * dt * (un + u0[i])
+            z[i] = z0[i] + 0.5 * dt * (wn + w0[i])
+            f = sponge(x[i], damp_x0, damp_x1, dt, beta)
+            u[i] = un * f
+            w[i] = wn * f
+        else:
+            if rho[i] < rho0:
+                rho[i] = rho0
+            if k == 2:
+                x[i] = x[i] + piston_dx
+                u[i] = piston_u
+
+
+@pjit
+def verlet_kick_drift(x, z, u, w, rho, kind, ax, az, drho, dt, piston_dx, piston_u, rho0):
+    """First half of a kick-drift-kick step: u += dt/2 a, x += dt u, rho += dt/2 drho."""
+    for i in prange(x.shape[0]):
+        k = kind[i]
+        rho[i] = rho[i] + 0.5 * dt * drho[i]
+        if k == FLUID:
+            u[i] = u[i] + 0.5 * dt * ax[i]
+            w[i] = w[i] + 0.5 * dt * az[i]
+            x[i] = x[i] + dt * u[i]
+            z[i] = z[i] + dt * w[i]
+        else:
+            if rho[i] < rho0:
+                rho[i] = rho0
+            if k == 2:
+                x[i] = x[i] + piston_dx
+                u[i] = piston_u
+
+
+@pjit
+def verlet_kick(u, w, rho, kind, x, ax, az, drho, dt, rho0, damp_x0, damp_x1, beta):
+    """Second half: u += dt/2 a(new), rho += dt/2 drho(new), then the sponge."""
+    for i in prange(u.shape[0]):
+        rho[i] = rho[i] + 0.5 * dt * drho[i]
+        if kind[i] == FLUID:
+            f = sponge(x[i], damp_x0, damp_x1, dt, beta)
+            u[i] = (u[i] + 0.5 * dt * ax[i]) * f
+            w[i] = (w[i] + 0.5 * dt * az[i]) * f
+        elif rho[i] < rho0:
+            rho[i] = rho0
+
+
+# --------------------------------------------------------------------------
+# probes
+# --------------------------------------------------------------------------
+@jit
+def fluid_fraction_column(xp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz,
+                          mass, h, alpha_d, dz, frac):
+    """Kernel-interpolated fluid fraction sum_b V_b W on the vertical line x = xp at z_k = k dz."""
+    frac[:] = 0.0
+    h_inv = 1.0 / h
+    two_h = 2.0 * h
+    nk = frac.shape[0]
+    cx0 = int((xp - two_h - xmin) * inv_cell)
+    cx1 = int((xp + two_h - xmin) * inv_cell)
+    for ccx in range(max(cx0, 0), min(cx1 + 1, ncx)):
+        b0 = cell_start[ccx * ncz]
+        b1 = cell_start[(ccx + 1) * ncz]
+        for b in range(b0, b1):
+            if kind[b] != FLUID:
+                continue
+            dxb = xp - x[b]
+            if dxb >= two_h or dxb <= -two_h:
+                continue
+            vb = mass / rho[b]
+            k0 = int(np.ceil((z[b] - two_h) / dz))
+            k1 = int(np.floor((z[b] + two_h) / dz))
+            if k0 < 0:
+                k0 = 0
+            if k1 > nk - 1:
+                k1 = nk - 1
+            for k in range(k0, k1 + 1):
+                dzb = k * dz - z[b]
+                r = np.sqrt(dxb * dxb + dzb * dzb)
+                frac[k] += vb * w_kernel(r, h_inv, alpha_d)
+
+
+@jit
+def surface_from_fraction(frac, dz):
+    """Highest z where the fluid fraction falls through 1/2, linearly interpolated; -1 if none."""
+    for k in range(frac.shape[0] - 2, -1, -1):
+        if frac[k] >= 0.5 and frac[k + 1] < 0.5:
+            return (k + (frac[k] - 0.5) / (frac[k] - frac[k + 1])) * dz
+    return -1.0
+
+
+@jit
+def pressure_at(xp, zp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz,
+                mass, h, alpha_d, rho0, B, gamma):
+    """Pressure at (xp, zp) from the fluid particles: Shepard-normalised kernel
+    interpolation with a first-order (linear moving-least-squares) correction,
+    so that a sensor on a wall reads the wall's pressure rather than the
+    average of the particles above it.  Falls back to plain Shepard where the
+    correction is ill-posed; returns 0 (gauge) where no fluid is near."""
+    h_inv = 1.0 / h
+    two_h = 2.0 * h
+    m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+    b0s = b1s = b2s = 0.0
+    cx0 = int((xp - two_h - xmin) * inv_cell)
+    cx1 = int((xp + two_h - xmin) * inv_cell)
+    cz0 = int((zp - two_h - zmin) * inv_cell)
+    cz1 = int((zp + two_h - zmin) * inv_cell)
+    cz0 = max(cz0, 0)
+    cz1 = min(cz1, ncz - 1)
+    if cz1 < cz0:
+        return 0.0
+    for ccx in range(max(cx0, 0), min(cx1 + 1, ncx)):
+        for b in range(cell_start[ccx * ncz + cz0], cell_start[ccx * ncz + cz1 + 1]):
+            if kind[b] != FLUID:
+                continue
+            dx = x[b] - xp
+            dz = z[b] - zp
+            r = np.sqrt(dx * dx + dz * dz)
+            if r >= two_h:
+                continue
+            wv = mass / rho[b] * w_kernel(r, h_inv, alpha_d)
+            p = tait(rho[b], rho0, B, gamma)
+            m00 += wv
+            m01 += wv * dx
+            m02 += wv * dz
+            m11 += wv * dx * dx
+            m12 += wv * dx * dz
+            m22 += wv * dz * dz
+            b0s += wv * p
+            b1s += wv * p * dx
+            b2s += wv * p * dz
+    if m00 < 1e-3:
+        return 0.0
+    shepard = b0s / m00
+    # solve the symmetric 3x3 system M [a, gx, gz] = b for the value a
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m02 * m11
+    det = m00 * c00 + m01 * c01 + m02 * c02
+    scale = m00 * (m11 + m22)
+    if scale <= 0.0 or abs(det) < 1e-6 * scale * (m11 + m22) or m00 < 0.2:
+        return shepard
+    return (c00 * b0s + c01 * b1s + c02 * b2s) / det
+
+
+@jit
+def leaked_count(x, z, kind, piston_x, length):
+    """Fluid particles found where no fluid can be: under the bottom, behind the piston or the far wall."""
+    n = 0
+    for i in range(x.shape[0]):
+        if kind[i] == FLUID and (z[i] < 0.0 or x[i] < piston_x or x[i] > length):
+            n += 1
+    return n

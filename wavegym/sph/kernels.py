@@ -1,0 +1,68 @@
+"""Backend-neutral SPH physics: plain Python functions of scalars.
+
+The CPU backend compiles them with ``numba.njit(inline="always")`` and the CUDA
+backend with ``numba.cuda.jit(device=True)``, so both solve the very same
+equations (the paper's Eqs. 2-7).  Keep them free of arrays, allocation and
+Python objects.
+"""
+import math
+
+
+def wendland_w(r, h_inv, alpha_d):
+    """Wendland C2 kernel in 2-D, W = aD (1 - q/2)^4 (2q + 1), q = r/h, support 2h."""
+    q = r * h_inv
+    if q >= 2.0:
+        return 0.0
+    t = 1.0 - 0.5 * q
+    t2 = t * t
+    return alpha_d * t2 * t2 * (2.0 * q + 1.0)
+
+
+def wendland_grad_factor(r, h_inv, alpha_d):
+    """F with grad_a W_ab = F * r_ab: dW/dr / r = -5 aD (1 - q/2)^3 / h^2 (F <= 0)."""
+    q = r * h_inv
+    if q >= 2.0:
+        return 0.0
+    t = 1.0 - 0.5 * q
+    return -5.0 * alpha_d * t * t * t * h_inv * h_inv
+
+
+def tait_pressure(rho, rho0, B, gamma):
+    """Tait equation of state, Eq. (4): P = B ((rho/rho0)^gamma - 1)."""
+    return B * ((rho / rho0) ** gamma - 1.0)
+
+
+def sound_speed(rho, rho0, c0, gamma):
+    """c = c0 (rho/rho0)^((gamma - 1)/2), the sound speed consistent with Tait."""
+    return c0 * (rho / rho0) ** (0.5 * (gamma - 1.0))
+
+
+def monaghan_viscosity(dot_ur, r2, h, eta2, c_mean, rho_mean, alpha):
+    """Artificial viscosity Pi_ab, Eq. (7); zero for separating pairs."""
+    if dot_ur >= 0.0:
+        return 0.0
+    mu = h * dot_ur / (r2 + eta2)
+    return -alpha * c_mean * mu / rho_mean
+
+
+def hydrostatic_density_difference(z_a, z_b, rho0, g, c0):
+    """rho_H(z_a) - rho_H(z_b) to first order: the part of a density difference
+    that hydrostatics explains (Fourtakas et al. 2019 subtract it from the
+    diffusion so still water stays still near the bottom)."""
+    return rho0 * g * (z_b - z_a) / (c0 * c0)
+
+
+def damping_factor(x, x0, x1, dt, beta):
+    """Velocity factor of the sponge layer: 1 - dt beta ((x - x0)/(x1 - x0))^2."""
+    if x <= x0:
+        return 1.0
+    s = (x - x0) / (x1 - x0)
+    if s > 1.0:
+        s = 1.0
+    f = 1.0 - dt * beta * s * s
+    return f if f > 0.0 else 0.0
+
+
+def alpha_d_2d(h):
+    """Normalisation of the 2-D Wendland C2 kernel: 7 / (4 pi h^2)."""
+    return 7.0 / (4.0 * math.pi * h * h)
