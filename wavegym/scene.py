@@ -30,7 +30,7 @@ from .probes import ELEVATION, KINDS, PRESSURE, Probe
 from .sph.config import DIFFUSION_VARIANTS, SCHEMES, Obstacle
 
 WAVE_TYPES = ("regular", "spectrum", "record", "none")
-SPECTRA = ("jonswap", "pierson-moskowitz")
+SPECTRA = ("jonswap", "pm", "pierson-moskowitz")
 RECORD_UNITS = ("m", "mm")
 
 #: ramp of regular waves when the scene gives neither ramp_time nor ramp_periods;
@@ -294,6 +294,10 @@ class Scene:
 class StillPiston:
     """The piston at rest for all time."""
 
+    name = "still"
+    t0 = 0.0
+    t_end = math.inf
+
     def position(self, t):
         return 0.0 * _as_float(t)
 
@@ -309,18 +313,26 @@ def _as_float(t):
 
 
 def _spectrum_motion(motion_mod, scene: Scene, w: SpectrumWaves):
-    """SpectrumMotion for the scene's depth and limits (keywords the motion module takes)."""
-    import inspect
+    return motion_mod.SpectrumMotion(hs=w.hs, tp=w.tp, depth=scene.tank.depth, spectrum=w.spectrum,
+                                     gamma=w.gamma, seed=w.seed, ramp_time=w.ramp_time)
 
-    kwargs = dict(spectrum=w.spectrum, hs=w.hs, tp=w.tp, gamma=w.gamma, seed=w.seed, depth=scene.tank.depth,
-                  ramp_time=w.ramp_time, stroke_limit=scene.piston.stroke_limit,
-                  velocity_limit=scene.piston.velocity_limit)
-    cls = motion_mod.SpectrumMotion
-    params = inspect.signature(cls).parameters
-    if not any(p.kind is p.VAR_KEYWORD for p in params.values()):
-        # pass only what this SpectrumMotion understands; the limits are checked by the planner anyway
-        kwargs = {k: v for k, v in kwargs.items() if k in params}
-    return cls(**kwargs)
+
+def _check_spectrum_limits(source: str, motion, piston: Piston, tp: float) -> None:
+    """Refuse a sea state the piston cannot make: sample one repeat period of the motion."""
+    import numpy as np
+
+    span = float(getattr(motion, "repeat_period", 60.0 * tp))
+    dt = tp / 40.0
+    t = np.arange(0.0, span + dt, dt)
+    x = np.asarray(motion.position(t))
+    v = np.asarray(motion.velocity(t))
+    a = np.gradient(v, dt)
+    for what, peak, limit, unit in (("stroke", np.abs(x).max(), piston.stroke_limit, "m"),
+                                    ("velocity", np.abs(v).max(), piston.velocity_limit, "m/s"),
+                                    ("acceleration", np.abs(a).max(), piston.acceleration_limit, "m/s^2")):
+        if peak > limit:
+            raise SceneError(f"{source}: [waves].hs = {motion.hs:g} m needs a piston {what} of {peak:.3g} {unit}, "
+                             f"above [piston].{what}_limit = {limit:g} {unit}")
 
 
 def _record_character(motion, depth: float) -> WaveCharacter:
@@ -344,7 +356,7 @@ def _record_character(motion, depth: float) -> WaveCharacter:
 
 def _record_span(motion) -> tuple[float, float]:
     """(first, last) time of a record motion, whatever the record class calls them."""
-    for a, b in (("t_start", "t_end"), ("start_time", "end_time")):
+    for a, b in (("t0", "t_end"), ("t_start", "t_end")):
         if hasattr(motion, a) and hasattr(motion, b):
             return float(getattr(motion, a)), float(getattr(motion, b))
     for name in ("t", "time", "times"):
@@ -482,8 +494,11 @@ def parse_scene(text: str, source: str = "<string>", base_dir: Optional[Path] = 
     waves = _read_waves(_Table(source, "[waves]", doc["waves"]), piston, base_dir)
     output = _read_output(_Table(source, "[output]", doc.get("output", {})))
     numerics = _read_numerics(_Table(source, "[numerics]", doc.get("numerics", {})), tank)
-    return Scene(name=name, description=description, tank=tank, piston=piston, probes=probes, waves=waves,
-                 obstacle=obstacle, output=output, numerics=numerics, source=source)
+    scene = Scene(name=name, description=description, tank=tank, piston=piston, probes=probes, waves=waves,
+                  obstacle=obstacle, output=output, numerics=numerics, source=source)
+    if isinstance(waves, SpectrumWaves):
+        _check_spectrum_limits(source, scene.motion(), piston, waves.tp)
+    return scene
 
 
 def _read_tank(t: _Table) -> Tank:
@@ -587,7 +602,7 @@ def _read_waves(t: _Table, piston: Piston, base_dir: Optional[Path]) -> Waves:
         hs = t.number("hs", gt=0)
         tp = t.number("tp", gt=0)
         gamma = t.number("gamma", 3.3 if spectrum == "jonswap" else 1.0, ge=1)
-        if spectrum == "pierson-moskowitz" and gamma != 1.0:
+        if spectrum != "jonswap" and gamma != 1.0:
             t.fail("gamma", f"applies to the JONSWAP spectrum only (Pierson-Moskowitz is gamma = 1), got {gamma:g}")
         seed = t.integer("seed", 0, ge=0)
         ramp = _read_ramp(t, tp, 2.0)

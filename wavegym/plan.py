@@ -1,0 +1,496 @@
+"""The planner: model no more than the scene needs.
+
+:func:`plan` turns a :class:`~wavegym.scene.Scene` into the cheapest model that
+still answers the scene's question and says what it chose and why
+(:meth:`Plan.describe`) before anything runs; :func:`build_model` then builds
+that model.  The rules, each a module constant below:
+
+* domain: cut the tank half a wavelength behind the last probe or obstacle and
+  close it with a damping zone of at least one local wavelength, unless the
+  scene asks for the far wall's reflections;
+* resolution: the coarsest dp with at least :data:`WAVE_HEIGHT_PER_DP` particles
+  per wave height, :data:`DEPTH_PER_DP` per depth (and per water depth over an
+  obstacle); an explicit dp wins but is warned about when coarser;
+* duration: ramp + the front's arrival at the farthest probe at the group
+  velocity + the steady cycles asked for (the still-water settle is separate);
+* tier: with ``model="auto"`` the linear tier where the wave is linear enough
+  (small steepness and Ursell number, no obstacle, no breaking), SPH otherwise;
+* cost: particles x steps / the benchmark's measured throughput.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+from . import theory
+from .errors import SceneError
+from .probes import ELEVATION, PRESSURE
+from .scene import DEFAULT_STILL_DURATION, NoWaves, RecordWaves, RegularWaves, Scene, record_duration
+from .sph.config import SPHConfig
+
+MODELS = ("sph", "linear", "auto")
+BACKENDS = ("cpu", "cuda", "auto")
+
+# --- resolution ---------------------------------------------------------------------
+#: particles per wave height H.  The reference paper saw its 3 mm particles
+#: (H/dp ~ 7 for the 10 mm-amplitude wave at h = 0.4 m) shift and damp the wave
+#: and 2 mm (H/dp ~ 10) fix it; the validation's convergence study sets the final value.
+WAVE_HEIGHT_PER_DP = 10.0
+#: particles over the still-water depth: the vertical velocity profile of the
+#: longest waves needs this many; also the convergence study's to refine.
+DEPTH_PER_DP = 20.0
+#: particles over the water above an obstacle, where the wave steepens and breaks
+OBSTACLE_GAP_PER_DP = 10.0
+#: the smallest depth/dp SPHConfig accepts
+DEPTH_PER_DP_FLOOR = 10.0
+
+# --- domain -------------------------------------------------------------------------
+#: undamped water kept behind the last probe or obstacle, in wavelengths: the
+#: damping zone's own reflection and the box's wake stay away from the probe
+CUT_MARGIN_WAVELENGTHS = 0.5
+#: damping zone length in local wavelengths (SPHConfig.damping_length)
+DAMPING_WAVELENGTHS = 1.0
+
+# --- duration -----------------------------------------------------------------------
+#: a probe's steady window starts this many periods after the front arrives:
+#: the dispersive front's tail has passed by then
+FRONT_MARGIN_PERIODS = 2.0
+
+# --- tier ---------------------------------------------------------------------------
+#: H/L below which first-order theory's amplitude error from steepness (second
+#: order ~ kH) stays at a few percent; to be refined by the validation
+LINEAR_STEEPNESS_MAX = 0.02
+#: Ursell number H L^2 / h^3 below which the wave is Stokes-like rather than
+#: cnoidal (the shallow T = 1.95 s Kobe cases sit at 5-14); to be refined by the validation
+LINEAR_URSELL_MAX = 10.0
+#: Miche's breaking limit: H/L < MICHE * tanh(kh)
+MICHE_BREAKING = 0.142
+
+# --- cost ---------------------------------------------------------------------------
+#: particle-steps per second when no benchmark result is at hand: measured on
+#: a 2-core machine (DualSPHysics and a plain Numba loop both ~1.0e6); to be
+#: replaced by `wavegym bench` results
+DEFAULT_CPU_THROUGHPUT = 1.0e6
+#: a rough figure for one current GPU, for the "minutes on a GPU" hint
+GPU_THROUGHPUT_ESTIMATE = 300e6
+#: warn about the CPU run time above this (s)
+SLOW_RUN_SECONDS = 3600.0
+#: wall seconds per output sample and probe of the linear tier (cheap; rough)
+LINEAR_SECONDS_PER_SAMPLE = 2e-5
+THROUGHPUT_KEY = "particle_steps_per_s"
+
+
+# --- throughput from the benchmark --------------------------------------------------
+def cache_dir() -> Path:
+    """wavegym's per-user cache: $WAVEGYM_CACHE, else $XDG_CACHE_HOME/wavegym, else ~/.cache/wavegym
+    (the same folder the SPH tank keeps its settled states in)."""
+    if os.environ.get("WAVEGYM_CACHE"):
+        return Path(os.environ["WAVEGYM_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "wavegym"
+
+
+def throughput_path() -> Path:
+    """Where ``wavegym bench`` leaves its measured throughput.
+
+    The file is JSON: ``{"particle_steps_per_s": 1.2e6, "backend": "cpu", ...}``
+    and optionally ``{"backends": {"cuda": {"particle_steps_per_s": ...}}}``
+    for more than one backend.
+    """
+    return cache_dir() / "throughput.json"
+
+
+def read_throughput(backend: str, path: Optional[Path] = None) -> tuple[float, str, list[str]]:
+    """(particle-steps/s, where it came from, warnings) for ``backend`` ("cpu" or "cuda")."""
+    path = throughput_path() if path is None else Path(path)
+    default = (GPU_THROUGHPUT_ESTIMATE, "GPU estimate (no benchmark)") if backend == "cuda" else \
+        (DEFAULT_CPU_THROUGHPUT, "shipped default for a 2-core CPU (no benchmark)")
+    if not path.is_file():
+        return default[0], default[1], []
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(data, dict):
+            raise ValueError("not a JSON object")
+        entry = None
+        per_backend = data.get("backends")
+        if per_backend is not None:
+            if not isinstance(per_backend, dict):
+                raise ValueError("'backends' is not an object")
+            entry = per_backend.get(backend)
+        if entry is None and data.get("backend", "cpu") == backend and THROUGHPUT_KEY in data:
+            entry = data
+        if entry is None:
+            return default[0], default[1], []
+        value = entry.get(THROUGHPUT_KEY) if isinstance(entry, dict) else None
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise ValueError(f"{THROUGHPUT_KEY} must be a positive number, got {value!r}")
+    except (OSError, ValueError) as e:  # json.JSONDecodeError is a ValueError
+        return default[0], default[1], [f"ignored the benchmark file {path}: {e}"]
+    return float(value), f"benchmark ({path})", []
+
+
+def _resolve_backend(backend: str) -> str:
+    if backend not in BACKENDS:
+        raise SceneError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend != "auto":
+        return backend
+    try:
+        from numba import cuda
+
+        return "cuda" if cuda.is_available() else "cpu"
+    except Exception:  # no numba-cuda, no driver: the CPU it is
+        return "cpu"
+
+
+# --- the plan -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class SteadyWindow:
+    """Where a probe's record is steady: after the front and its tail, until the end."""
+
+    probe: str
+    t_start: float
+    t_end: float
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the planner chose for a scene and why.  Times in s, lengths in m."""
+
+    scene: str
+    tier: str
+    backend: str
+    #: particle spacing (None for the linear tier)
+    dp: Optional[float]
+    #: simulated length of tank and the damping zone at its end
+    domain_length: float
+    damping_length: float
+    #: simulated time after t = 0 (the piston starts); settle_time runs before it
+    duration: float
+    settle_time: float
+    particles: int
+    #: expected solver steps, settle included (output samples for the linear tier)
+    est_steps: int
+    #: expected step size (s); the solver adapts its own
+    dt: Optional[float]
+    est_seconds: float
+    #: particle-steps/s used for est_seconds, and where that number came from
+    throughput: Optional[float]
+    throughput_source: str
+    #: the wave the model is sized for (None for still water)
+    period: Optional[float]
+    wave_height: Optional[float]
+    wavelength: Optional[float]
+    group_velocity: Optional[float]
+    steepness: Optional[float]
+    ursell: Optional[float]
+    ramp_time: float
+    steady_windows: tuple[SteadyWindow, ...] = ()
+    #: first-order (Biesel) steady amplitude per probe: m for elevation, Pa for pressure
+    linear_amplitudes: dict = field(default_factory=dict)
+    reasons: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    sph_config: Optional[SPHConfig] = None
+
+    @property
+    def particle_steps(self) -> float:
+        return float(self.particles) * float(self.est_steps)
+
+    def steady_window(self, probe: str) -> Optional[SteadyWindow]:
+        for w in self.steady_windows:
+            if w.probe == probe:
+                return w
+        return None
+
+    def to_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["steady_windows"] = [dataclasses.asdict(w) for w in self.steady_windows]
+        d["linear_amplitudes"] = dict(self.linear_amplitudes)
+        d["reasons"] = list(self.reasons)
+        d["warnings"] = list(self.warnings)
+        d["particle_steps"] = self.particle_steps
+        d["sph_config"] = None if self.sph_config is None else self.sph_config.to_dict()
+        return d
+
+    def describe(self) -> str:
+        """What was chosen and why, for a person reading the terminal."""
+        lines = [f"plan for scene {self.scene!r}: {self.tier} tier"
+                 + (f" on the {self.backend} backend" if self.tier == "sph" else "")]
+        lines += [f"  - {r}" for r in self.reasons]
+        cost = f"  cost: {_human_seconds(self.est_seconds)}"
+        if self.tier == "sph":
+            cost += (f" ({self.particles:,} particles x {self.est_steps:,} steps = "
+                     f"{self.particle_steps:.3g} particle-steps at {self.throughput:.3g} particle-steps/s, "
+                     f"{self.throughput_source})")
+        lines.append(cost)
+        if self.warnings:
+            lines.append("  warnings:")
+            lines += [f"  ! {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def _human_seconds(s: float) -> str:
+    if s < 1:
+        return "under a second"
+    if s < 120:
+        return f"about {s:.0f} s"
+    if s < 7200:
+        return f"about {s / 60:.0f} min"
+    if s < 3 * 86400:
+        return f"about {s / 3600:.1f} h"
+    return f"about {s / 86400:.0f} days"
+
+
+def _round_down(x: float, digits: int = 2) -> float:
+    """x rounded down to ``digits`` significant digits (a tidy dp that still meets the rule)."""
+    if x <= 0:
+        return x
+    scale = 10 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.floor(x / scale * (1 + 1e-12)) * scale
+
+
+def estimate_particles(length: float, depth: float, dp: float, top: float, layers: int = 3,
+                       piston_travel: float = 0.0, obstacle=None) -> int:
+    """Fluid on a dp lattice plus ``layers`` of boundary under the bottom (and the
+    piston's travel), behind the piston and the far wall, and inside the box's faces."""
+    fluid = round(length / dp) * round(depth / dp)
+    shell = 0
+    if obstacle is not None:
+        fluid -= round(obstacle.length / dp) * round(obstacle.height / dp)
+        shell = layers * round((2 * obstacle.height + obstacle.length) / dp)
+    bottom = layers * math.ceil((length + piston_travel + 2 * layers * dp) / dp)
+    walls = 2 * layers * math.ceil(top / dp)
+    return int(fluid + bottom + walls + shell)
+
+
+def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration: Optional[float] = None,
+         backend: str = "cpu", *, throughput_file: Optional[Path] = None) -> Plan:
+    """Choose the model for ``scene``: tier, resolution, domain, duration and expected cost.
+
+    ``model``: "sph", "linear" or "auto" (linear where the scene is linear
+    enough, see the module's constants); ``dp`` and ``duration`` override the
+    rules (dp is warned about when coarser than the accuracy target);
+    ``backend``: "cpu", "cuda" or "auto" for the SPH tier.
+    """
+    if model not in MODELS:
+        raise SceneError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    if dp is not None and not (isinstance(dp, (int, float)) and math.isfinite(dp) and dp > 0):
+        raise SceneError(f"dp must be a positive number, got {dp!r}")
+    if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise SceneError(f"duration must be a positive number of seconds, got {duration!r}")
+    reasons: list[str] = []
+    warnings: list[str] = []
+    h = scene.depth
+    tank = scene.tank
+    probes = scene.probes
+    x_last = max([p.x for p in probes] + ([scene.obstacle.x1] if scene.obstacle else []))
+    x_far_probe = max(p.x for p in probes)
+
+    # --- the wave --------------------------------------------------------------
+    wave = scene.wave_character()
+    T = H = L = cg = k = steep = ursell = None
+    if wave is not None:
+        T, H = wave.period, wave.height
+        k = theory.wavenumber(T, h)
+        L = 2 * math.pi / k
+        cg = theory.group_velocity(T, h)
+        steep = H / L
+        ursell = H * L ** 2 / h ** 3
+        reasons.append(f"wave: T = {T:g} s, H = {H * 1e3:.1f} mm ({wave.note}), L = {L:.3g} m at h = {h:g} m "
+                       f"(kh = {k * h:.2f}), H/L = {steep:.4f}, Ursell = {ursell:.2f}")
+    else:
+        reasons.append(f"no waves: still water, h = {h:g} m")
+
+    # --- tier ------------------------------------------------------------------
+    breaking = wave is not None and steep >= MICHE_BREAKING * math.tanh(k * h)
+    nonlinear = []
+    if scene.obstacle is not None:
+        nonlinear.append("an obstacle (the linear tier has a flat bottom)")
+    if tank.far_wall_reflections:
+        nonlinear.append("far-wall reflections asked for (the linear tier has no far wall)")
+    if breaking:
+        nonlinear.append(f"breaking (H/L = {steep:.3f} >= {MICHE_BREAKING} tanh kh = {MICHE_BREAKING * math.tanh(k * h):.3f})")
+    if wave is not None and steep >= LINEAR_STEEPNESS_MAX:
+        nonlinear.append(f"steepness H/L = {steep:.4f} >= {LINEAR_STEEPNESS_MAX}")
+    if wave is not None and ursell >= LINEAR_URSELL_MAX:
+        nonlinear.append(f"Ursell number {ursell:.1f} >= {LINEAR_URSELL_MAX}")
+    if model == "auto":
+        tier = "sph" if nonlinear else "linear"
+        if nonlinear:
+            reasons.append("tier sph (auto): " + "; ".join(nonlinear))
+        else:
+            why = ("still water" if wave is None else
+                   f"H/L = {steep:.4f} < {LINEAR_STEEPNESS_MAX}, Ursell {ursell:.2f} < {LINEAR_URSELL_MAX}, "
+                   "no obstacle, not breaking")
+            reasons.append(f"tier linear (auto): the scene is linear enough to trust first-order theory ({why})")
+    else:
+        tier = model
+        reasons.append(f"tier {tier}: asked for")
+        if tier == "linear" and nonlinear:
+            warnings.append("the linear tier is outside its validity here: " + "; ".join(nonlinear))
+
+    # --- duration --------------------------------------------------------------
+    ramp = scene.ramp_time
+    if duration is not None:
+        run_time = float(duration)
+        reasons.append(f"duration {run_time:g} s: asked for")
+    elif scene.output.duration is not None:
+        run_time = scene.output.duration
+        reasons.append(f"duration {run_time:g} s: [output].duration of the scene")
+    elif isinstance(scene.waves, NoWaves):
+        run_time = DEFAULT_STILL_DURATION
+        reasons.append(f"duration {run_time:g} s: still water, no wave to wait for")
+    elif isinstance(scene.waves, RecordWaves):
+        run_time = record_duration(scene.motion())
+        reasons.append(f"duration {run_time:g} s: the length of the piston record")
+    else:
+        arrival = x_far_probe / cg
+        cycles = scene.output.steady_cycles
+        run_time = ramp + arrival + cycles * T
+        reasons.append(f"duration {run_time:.3g} s = ramp {ramp:.3g} s + front at the farthest probe "
+                       f"({x_far_probe:g} m / cg {cg:.3g} m/s = {arrival:.3g} s) + {cycles} steady cycles x {T:g} s")
+
+    windows, amplitudes = [], {}
+    if wave is not None:
+        for p in probes:
+            t0 = ramp + p.x / cg + FRONT_MARGIN_PERIODS * T
+            if run_time - t0 >= 2 * T:
+                windows.append(SteadyWindow(p.name, t0, run_time))
+            elif p.kind == ELEVATION:
+                warnings.append(f"probe {p.name!r}: the run ends {run_time:.3g} s, before two steady periods after "
+                                f"the front (from {t0:.3g} s): no steady amplitude")
+        if isinstance(scene.waves, RegularWaves):
+            a = theory.biesel_piston(T, h) * scene.waves.amplitude
+            for p in probes:
+                if p.kind == ELEVATION:
+                    amplitudes[p.name] = a
+                elif p.kind == PRESSURE:
+                    amplitudes[p.name] = 1000.0 * theory.G * a * theory.dynamic_pressure_factor(T, h, p.z)
+
+    # --- linear tier: done ------------------------------------------------------
+    if tier == "linear":
+        steps = int(math.ceil(run_time / scene.output.dt))
+        seconds = steps * len(probes) * LINEAR_SECONDS_PER_SAMPLE
+        reasons.append(f"linear tier: {steps:,} output samples at dt = {scene.output.dt:g} s, whole {tank.length:g} m tank "
+                       "(no particles, no domain to cut)")
+        return Plan(scene=scene.name, tier="linear", backend="cpu", dp=None, domain_length=tank.length,
+                    damping_length=0.0, duration=run_time, settle_time=0.0, particles=0, est_steps=steps, dt=None,
+                    est_seconds=seconds, throughput=None, throughput_source="linear tier (no particles)",
+                    period=T, wave_height=H, wavelength=L, group_velocity=cg, steepness=steep, ursell=ursell,
+                    ramp_time=ramp, steady_windows=tuple(windows), linear_amplitudes=amplitudes,
+                    reasons=reasons, warnings=warnings, sph_config=None)
+
+    # --- resolution ------------------------------------------------------------
+    limits = {f"depth/dp >= {DEPTH_PER_DP:g}": h / DEPTH_PER_DP}
+    if H is not None:
+        limits[f"H/dp >= {WAVE_HEIGHT_PER_DP:g}"] = H / WAVE_HEIGHT_PER_DP
+    if scene.obstacle is not None:
+        gap = h - scene.obstacle.height
+        limits[f"(water over the box {gap:g} m)/dp >= {OBSTACLE_GAP_PER_DP:g}"] = gap / OBSTACLE_GAP_PER_DP
+    rule, dp_target = min(limits.items(), key=lambda kv: kv[1])
+    dp_target = _round_down(dp_target)
+    explicit = dp if dp is not None else scene.numerics.dp
+    if explicit is not None:
+        dp_used = float(explicit)
+        origin = "--dp" if dp is not None else "[numerics].dp of the scene"
+        if dp_used > h / DEPTH_PER_DP_FLOOR:
+            raise SceneError(f"{scene.source}: dp = {dp_used:g} m ({origin}) is coarser than depth/{DEPTH_PER_DP_FLOOR:g} "
+                             f"= {h / DEPTH_PER_DP_FLOOR:g} m, the least the SPH tank accepts")
+        reasons.append(f"dp = {dp_used * 1e3:.3g} mm: {origin} (the accuracy rule, {rule}, gives {dp_target * 1e3:.3g} mm)")
+        if dp_used > dp_target * (1 + 1e-9):
+            per_h = f"H/dp = {H / dp_used:.1f}, " if H is not None else ""
+            warnings.append(f"dp = {dp_used * 1e3:.3g} mm is coarser than the accuracy target {dp_target * 1e3:.3g} mm "
+                            f"({rule}; here {per_h}depth/dp = {h / dp_used:.1f}): expect damped, shifted waves")
+    else:
+        dp_used = dp_target
+        reasons.append(f"dp = {dp_used * 1e3:.3g} mm: the coarsest that meets {rule}"
+                       + (f" (H/dp = {H / dp_used:.1f}, depth/dp = {h / dp_used:.0f})" if H else
+                          f" (depth/dp = {h / dp_used:.0f})"))
+
+    # --- domain ----------------------------------------------------------------
+    if tank.far_wall_reflections or wave is None:
+        domain, damping = tank.length, 0.0
+        why = "far-wall reflections asked for" if tank.far_wall_reflections else "no waves to absorb"
+        reasons.append(f"domain: the whole {tank.length:g} m tank, no damping zone ({why})")
+    else:
+        damping = DAMPING_WAVELENGTHS * L
+        if scene.numerics.damping_length is not None:
+            damping = scene.numerics.damping_length
+            if damping < DAMPING_WAVELENGTHS * L:
+                warnings.append(f"[numerics].damping_length = {damping:g} m is shorter than {DAMPING_WAVELENGTHS:g} "
+                                f"local wavelength ({L:.3g} m): expect reflections from the end of the domain")
+        cut = x_last + CUT_MARGIN_WAVELENGTHS * L
+        wanted = cut + damping
+        last_what = ("the obstacle's end" if scene.obstacle is not None and x_last == scene.obstacle.x1
+                     else "the last probe")
+        if wanted <= tank.length:
+            domain = wanted
+            reasons.append(f"domain: {domain:.3g} m of the {tank.length:g} m tank: cut {CUT_MARGIN_WAVELENGTHS:g} L = "
+                           f"{CUT_MARGIN_WAVELENGTHS * L:.3g} m behind {last_what} at {x_last:g} m, then a "
+                           f"{damping:.3g} m damping zone ({damping / L:.3g} local wavelength{'' if damping == L else 's'})")
+        elif tank.length - damping >= x_last + 0.25 * L:
+            domain = tank.length
+            reasons.append(f"domain: the whole {tank.length:g} m tank; its last {damping:.3g} m are a damping zone "
+                           f"({damping / L:.2g} local wavelengths) absorbing like a beach")
+        else:
+            domain = wanted
+            reasons.append(f"domain: {domain:.3g} m, past the tank's {tank.length:g} m: the {damping:.3g} m damping "
+                           f"zone behind {last_what} at {x_last:g} m models the far end as absorbing")
+            warnings.append(f"the tank is shorter than {last_what} + {CUT_MARGIN_WAVELENGTHS:g} L + a "
+                            f"{DAMPING_WAVELENGTHS:g} L damping zone; the domain extends to {domain:.3g} m")
+
+    # --- the SPH tank's configuration ---------------------------------------------
+    cfg_kwargs = dict(length=domain, depth=h, dp=dp_used, probes=tuple(probes), obstacle=scene.obstacle,
+                      damping_length=damping, output_dt=scene.output.dt)
+    cfg_kwargs.update(scene.numerics.sph_overrides())
+    if "piston_travel" in {f.name for f in dataclasses.fields(SPHConfig)}:
+        cfg_kwargs["piston_travel"] = scene.piston.stroke_limit
+    try:
+        cfg = SPHConfig(**cfg_kwargs)
+    except ValueError as e:
+        raise SceneError(f"{scene.source}: the planned SPH tank is invalid: {e}") from e
+    settle = cfg.settle_time
+
+    # --- cost -----------------------------------------------------------------
+    backend_used = _resolve_backend(backend)
+    throughput, source, more = read_throughput(backend_used, throughput_file)
+    warnings += more
+    particles = estimate_particles(domain, h, dp_used, cfg.top, cfg.boundary_layers,
+                                   getattr(cfg, "piston_travel", 0.0), scene.obstacle)
+    dt = cfg.cfl * cfg.h / cfg.c0
+    steps = int(math.ceil((run_time + settle) / dt))
+    seconds = particles * steps / throughput
+    reasons.append(f"time step ~ cfl h / c0 = {cfg.cfl:g} x {cfg.h * 1e3:.3g} mm / {cfg.c0:.3g} m/s = {dt:.3g} s: "
+                   f"{steps:,} steps for {settle:g} s settle + {run_time:.3g} s")
+    if seconds > SLOW_RUN_SECONDS and backend_used == "cpu":
+        gpu = particles * steps / GPU_THROUGHPUT_ESTIMATE
+        warnings.append(f"this run would take {_human_seconds(seconds)} on the CPU; on a GPU "
+                        f"(~{GPU_THROUGHPUT_ESTIMATE:.0e} particle-steps/s) {_human_seconds(gpu)} "
+                        "(--backend cuda), or coarsen with --dp")
+    return Plan(scene=scene.name, tier="sph", backend=backend_used, dp=dp_used, domain_length=domain,
+                damping_length=damping, duration=run_time, settle_time=settle, particles=particles, est_steps=steps,
+                dt=dt, est_seconds=seconds, throughput=throughput, throughput_source=source, period=T,
+                wave_height=H, wavelength=L, group_velocity=cg, steepness=steep, ursell=ursell, ramp_time=ramp,
+                steady_windows=tuple(windows), linear_amplitudes=amplitudes, reasons=reasons, warnings=warnings,
+                sph_config=cfg)
+
+
+def build_model(plan: Plan, scene: Scene, backend: Optional[str] = None):
+    """The WaveModel the plan describes, driven by the scene's piston motion.
+
+    ``backend`` defaults to the plan's (the SPH tier only).
+    """
+    motion = scene.motion()
+    if plan.tier == "linear":
+        from .models.linear import LinearTank
+
+        return LinearTank(scene.probes, scene.depth, output_dt=scene.output.dt, motion=motion)
+    if plan.tier == "sph":
+        from .sph.tank import SPHTank
+
+        return SPHTank(plan.sph_config, motion=motion, backend=backend or plan.backend)
+    raise ValueError(f"unknown tier {plan.tier!r}")
