@@ -378,21 +378,21 @@ def spectrum(t, eta, n_segments: int = 4, overlap: float = 0.5) -> Spectrum:
 def envelope(t, eta, level: float | None = None) -> np.ndarray:
     """|analytic signal| of eta - level (uniformly sampled), from an FFT Hilbert transform.
 
-    Edges carry the usual end effects of a finite record over about one period.
+    The record is zero-padded to twice its length, so a record that starts
+    from rest has a clean start; its end carries the usual end effect of a
+    finite record over about one period.
     """
     t, eta = _pair(t, eta)
     _uniform_dt(t)
     lev = float(np.mean(eta)) if level is None else float(level)
     n = eta.size
-    spec = np.fft.fft(eta - lev)
-    gain = np.zeros(n)
+    nfft = 2 * n  # zero padding: the record's end does not wrap onto its start
+    spec = np.fft.fft(eta - lev, nfft)
+    gain = np.zeros(nfft)
     gain[0] = 1.0
-    if n % 2 == 0:
-        gain[n // 2] = 1.0
-        gain[1 : n // 2] = 2.0
-    else:
-        gain[1 : (n + 1) // 2] = 2.0
-    return np.abs(np.fft.ifft(spec * gain))
+    gain[n] = 1.0
+    gain[1:n] = 2.0
+    return np.abs(np.fft.ifft(spec * gain)[:n])
 
 
 # --- celerity ---------------------------------------------------------------------

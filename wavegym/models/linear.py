@@ -1,0 +1,360 @@
+"""The "linear" model tier: first-order wave-maker theory plus linear propagation.
+
+For a piston displacement X(t) the free surface at a distance x from the
+piston's rest position and the pressure at height z above the bottom are, per
+angular frequency omega > 0 (numpy's e^{+i omega t} convention),
+
+    eta(x, omega) = i (H/S)(kh) e^{-i k x} X(omega)
+    p(x, z, omega) = rho g cosh(kz)/cosh(kh) eta(x, omega)
+
+with k the finite-depth wavenumber of omega and (H/S) Biesel's piston transfer
+function.  The factor i puts the progressive wave in phase with the piston
+*velocity* (in shallow water eta = (h / sqrt(gh)) dX/dt: the volume the piston
+pushes in is carried away by the long wave).  Each frequency travels at its
+own group velocity, so the model reproduces transients: the gradual start
+given by the piston ramp and the front reaching x at t ~ x / cg.
+
+Limitations, stated once:
+
+* The evanescent (standing, exponentially decaying) modes near the piston are
+  ignored: the answer is valid a few depths away from it (x > 2-3 h).
+* First order only: no bound harmonics, no Stokes drift return current, no
+  mean set-down, no dissipation, no reflection (a perfectly absorbing beach).
+* Frequencies above ``1 / min_period`` are removed by a raised-cosine taper
+  (they are short waves a tank like the SPH one does not resolve either, and
+  their slow group velocity would make the filter arbitrarily long).
+
+Pressure probes report the total gauge pressure as the SPH tank does:
+rho g (depth - z) hydrostatic plus the linear dynamic part above, z measured
+up from the bottom.  Elevation probes report eta (m) about the still water level.
+
+Two equivalent evaluations:
+
+* :class:`LinearTank` - a causal FIR filter per probe (its impulse response
+  computed once by inverse FFT of the transfer function, truncated where it
+  has decayed: after the slowest admitted waves, group velocity at the
+  cut-off, have passed), applied step by step as the piston history arrives;
+  this is what runs inside an environment.
+* :func:`linear_response` - the same transfer function applied to a whole
+  record by FFT, for validation and plots.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Sequence
+
+import numpy as np
+
+from ..probes import ELEVATION, PRESSURE, Probe
+from ..theory import G, dynamic_pressure_factor_kz, group_velocity, piston_transfer_kh, wavenumber_from_omega
+from .base import Motion, WaveModel
+
+#: Default shortest wave period kept (s).
+DEFAULT_MIN_PERIOD = 0.4
+#: Fraction of the band below the cut-off over which the raised-cosine taper falls to zero.
+DEFAULT_TAPER = 0.3
+
+
+def _band_taper(f: np.ndarray, f_cut: float, taper: float, max_period: float | None) -> np.ndarray:
+    """1 in the pass band, raised-cosine roll-off from (1 - taper) f_cut to f_cut, 0 above;
+    with max_period, also a roll-off from 1/max_period down to 0 at 1/(2 max_period)."""
+    w = np.ones_like(f)
+    f_pass = (1.0 - taper) * f_cut
+    roll = (f > f_pass) & (f < f_cut)
+    w[roll] = 0.5 * (1.0 + np.cos(np.pi * (f[roll] - f_pass) / (f_cut - f_pass)))
+    w[f >= f_cut] = 0.0
+    if max_period is not None:
+        f_hi = 1.0 / max_period
+        f_lo = 0.5 * f_hi
+        low = (f > f_lo) & (f < f_hi)
+        w[low] *= 0.5 * (1.0 - np.cos(np.pi * (f[low] - f_lo) / (f_hi - f_lo)))
+        w[f <= f_lo] = 0.0
+    return w
+
+
+def transfer_function(f, x: float, depth: float, z: float | None = None, rho: float = 1000.0, g: float = G):
+    """Complex response per unit piston displacement at frequencies f >= 0 (Hz), untapered.
+
+    Elevation (m/m) at distance x if z is None, else dynamic pressure (Pa/m) at
+    height z above the bottom.  Zero at f = 0.
+    """
+    f = np.asarray(f, dtype=float)
+    omega = 2 * np.pi * f
+    k = np.asarray(wavenumber_from_omega(omega, depth, g))
+    resp = 1j * np.asarray(piston_transfer_kh(k * depth)) * np.exp(-1j * k * x)
+    if z is not None:
+        resp = resp * rho * g * np.asarray(dynamic_pressure_factor_kz(k, depth, z))
+    return resp
+
+
+def _effective_cutoff(dt: float, min_period: float) -> float:
+    """The cut-off frequency: 1/min_period, but never above 0.8 of the Nyquist frequency of dt."""
+    return min(1.0 / min_period, 0.8 * 0.5 / dt)
+
+
+def response_duration(x: float, depth: float, f_cut: float, max_period: float | None = None, g: float = G) -> float:
+    """How long (s) the impulse response at x lasts: until the slowest admitted waves
+    (group velocity at f_cut) have passed, plus a margin for the taper's own ringing."""
+    cg_slow = float(group_velocity(1.0 / f_cut, depth, g))
+    t = 1.15 * abs(x) / cg_slow + 12.0 / f_cut
+    if max_period is not None:
+        t += 6.0 * max_period
+    return t
+
+
+def impulse_response(
+    x: float,
+    depth: float,
+    dt: float,
+    z: float | None = None,
+    min_period: float = DEFAULT_MIN_PERIOD,
+    max_period: float | None = None,
+    taper: float = DEFAULT_TAPER,
+    rho: float = 1000.0,
+    g: float = G,
+) -> tuple[np.ndarray, dict]:
+    """Causal FIR taps h[m] (response at m dt to a unit piston displacement pulse at 0).
+
+    Computed by inverse FFT of the tapered transfer function on a grid at least
+    four response durations long, then truncated after one duration with a short
+    half-Hann fade.  Returns (h, diagnostics): the fraction of the response's
+    energy dropped at negative times ("acausal") and after the truncation
+    ("truncated"), both normally well below 1e-6.
+    """
+    f_cut = _effective_cutoff(dt, min_period)
+    duration = response_duration(x, depth, f_cut, max_period, g)
+    m = int(math.ceil(duration / dt)) + 1
+    nfft = 1 << int(math.ceil(math.log2(4 * m)))
+    f = np.fft.rfftfreq(nfft, dt)
+    resp = transfer_function(f, x, depth, z, rho, g) * _band_taper(f, f_cut, taper, max_period)
+    if nfft % 2 == 0:
+        resp[-1] = resp[-1].real  # the Nyquist bin of a real signal is real
+    full = np.fft.irfft(resp, nfft)
+    energy = float(np.sum(full ** 2)) or 1.0
+    h = full[:m].copy()
+    fade = max(4, m // 20)
+    h[-fade:] *= 0.5 * (1.0 + np.cos(np.pi * np.arange(1, fade + 1) / fade))
+    diagnostics = {
+        "acausal": float(np.sum(full[nfft // 2 :] ** 2)) / energy,
+        "truncated": float(np.sum(full[m : nfft // 2] ** 2)) / energy,
+        "duration": duration,
+        "f_cut": f_cut,
+        "taps": m,
+    }
+    return h, diagnostics
+
+
+def linear_response(
+    t,
+    X,
+    x: float,
+    depth: float,
+    z: float | None = None,
+    rho: float = 1000.0,
+    g: float = G,
+    min_period: float = DEFAULT_MIN_PERIOD,
+    max_period: float | None = None,
+    taper: float = DEFAULT_TAPER,
+) -> np.ndarray:
+    """Linear response to a whole piston record X(t) (uniform t) by FFT.
+
+    Returns eta(x, t) (m) if z is None, else the total gauge pressure
+    rho g (depth - z) + dynamic part (Pa) at (x, z).  The piston is taken to
+    rest at X[0] before the record (only displacements relative to the start
+    matter: the transfer function vanishes at zero frequency); the record is
+    zero-padded by one response duration so nothing wraps around.
+    """
+    t = np.asarray(t, dtype=float)
+    X = np.asarray(X, dtype=float)
+    if t.ndim != 1 or t.shape != X.shape:
+        raise ValueError(f"t and X must be 1-D of the same length, got {t.shape} and {X.shape}")
+    if t.size < 4:
+        raise ValueError("t and X need at least 4 samples")
+    for name, arr in (("t", t), ("X", X)):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} contains NaN or inf")
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if np.any(steps <= 0) or np.max(np.abs(steps - dt)) > 1e-6 * dt:
+        raise ValueError("t must be uniformly sampled and increasing")
+    _check_geometry(x, depth, z)
+    f_cut = _effective_cutoff(dt, min_period)
+    pad = int(math.ceil(response_duration(x, depth, f_cut, max_period, g) / dt)) + 1
+    nfft = 1 << int(math.ceil(math.log2(X.size + pad)))
+    f = np.fft.rfftfreq(nfft, dt)
+    resp = transfer_function(f, x, depth, z, rho, g) * _band_taper(f, f_cut, taper, max_period)
+    if nfft % 2 == 0:
+        resp[-1] = resp[-1].real
+    y = np.fft.irfft(np.fft.rfft(X - X[0], nfft) * resp, nfft)[: X.size]
+    if z is not None:
+        y = y + rho * g * (depth - z)
+    return y
+
+
+def _check_geometry(x: float, depth: float, z: float | None) -> None:
+    if not (math.isfinite(depth) and depth > 0):
+        raise ValueError(f"depth must be positive and finite, got {depth!r}")
+    if not (math.isfinite(x) and x >= 0):
+        raise ValueError(f"probe x must be finite and >= 0 (downstream of the piston), got {x!r}")
+    if z is not None and not (0.0 <= z <= depth):
+        raise ValueError(f"pressure probe z must lie in [0, depth] = [0, {depth}] (up from the bottom), got {z!r}")
+
+
+class LinearTank(WaveModel):
+    """Linear wave-maker tank: Biesel transfer function plus dispersive propagation, as a causal filter.
+
+    ``LinearTank(probes, depth, output_dt=0.02, motion=None)`` then
+    ``set_motion`` / ``advance(t_end)`` / ``samples()`` exactly as the SPH tank.
+    The piston is sampled every ``output_dt / oversample`` s (oversampled so that
+    the Nyquist frequency is at least twice the cut-off 1/min_period), its history
+    is convolved with each probe's impulse response, and the probes are recorded
+    every ``output_dt``.  The piston is taken to have rested at its t = 0 position
+    before t = 0.  ``min_period`` / ``max_period`` / ``taper`` shape the band kept
+    (see :func:`impulse_response`); ``kernel_info`` reports each probe's filter
+    length and its truncation diagnostics.  A step of 0.1 s with a few probes
+    costs some tens of microseconds.
+    """
+
+    tier = "linear"
+
+    def __init__(
+        self,
+        probes: Sequence[Probe],
+        depth: float,
+        output_dt: float = 0.02,
+        motion: Motion | None = None,
+        rho: float = 1000.0,
+        g: float = G,
+        min_period: float = DEFAULT_MIN_PERIOD,
+        max_period: float | None = None,
+        taper: float = DEFAULT_TAPER,
+    ):
+        super().__init__(probes, depth, output_dt)
+        if not (math.isfinite(self.depth) and self.depth > 0):
+            raise ValueError(f"depth must be positive and finite, got {depth!r}")
+        for name, v in (("rho", rho), ("g", g), ("min_period", min_period)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be positive and finite, got {v!r}")
+        if max_period is not None and not (math.isfinite(max_period) and max_period > 2 * min_period):
+            raise ValueError(f"max_period must be finite and above 2 min_period, got {max_period!r}")
+        if not 0 < taper < 1:
+            raise ValueError(f"taper must be in (0, 1), got {taper!r}")
+        self.rho = float(rho)
+        self.g = float(g)
+        self.min_period = float(min_period)
+        self.max_period = None if max_period is None else float(max_period)
+        self.taper = float(taper)
+        self.oversample = max(1, int(math.ceil(4.0 * self.output_dt / self.min_period - 1e-9)))
+        self.dt = self.output_dt / self.oversample
+
+        kernels, self.kernel_info, static = [], [], []
+        for p in self.probes:
+            z = p.z if p.kind == PRESSURE else None
+            _check_geometry(p.x, self.depth, z)
+            if p.x < 2 * self.depth:
+                warnings.warn(
+                    f"probe {p.name!r} at x = {p.x} m is within two depths of the piston, where the evanescent "
+                    f"modes the linear tier ignores still matter",
+                    stacklevel=2,
+                )
+            h, info = impulse_response(p.x, self.depth, self.dt, z, self.min_period, self.max_period,
+                                       self.taper, self.rho, self.g)
+            info["probe"] = p.name
+            kernels.append(h)
+            self.kernel_info.append(info)
+            static.append(self.rho * self.g * (self.depth - p.z) if p.kind == PRESSURE else 0.0)
+        self.n_taps = max((k.size for k in kernels), default=1)
+        # reversed, zero-padded taps: window sample w (oldest first) pairs with lag n_taps - 1 - w
+        self._taps_rev = np.zeros((self.n_taps, len(self.probes)))
+        for j, h in enumerate(kernels):
+            self._taps_rev[self.n_taps - h.size :, j] = h[::-1]
+        self._static = np.asarray(static, dtype=float)
+        self.motion = None
+        if motion is not None:
+            self.set_motion(motion)
+        self.reset()
+
+    # --- contract ------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def steps(self) -> int:
+        return self._n_samples
+
+    @property
+    def piston_position(self) -> float:
+        return self._x_last
+
+    def set_motion(self, motion: Motion) -> None:
+        if not (hasattr(motion, "position") and hasattr(motion, "velocity")):
+            raise TypeError(f"motion must have position(t) and velocity(t), got {type(motion).__name__}")
+        self.motion = motion
+
+    def reset(self) -> None:
+        self._time = 0.0
+        self._n_samples = 0  # internal piston samples taken (index of the next one)
+        self._x_ref = None   # piston position at t = 0
+        self._x_last = 0.0
+        cap = self.n_taps - 1 + 4096
+        self._buf = np.zeros(cap)
+        self._used = self.n_taps - 1  # pre-history: the piston at rest
+        self._base = 0  # internal index of buf[n_taps - 1] is q - (n_taps - 1) + base
+        self.recorder.clear()
+
+    def advance(self, t_end: float) -> None:
+        t_end = float(t_end)
+        if not math.isfinite(t_end):
+            raise ValueError(f"t_end must be finite, got {t_end!r}")
+        if t_end < self._time - 1e-12:
+            raise ValueError(f"cannot advance backwards: t_end = {t_end} < time = {self._time}")
+        j_first = self.recorder.n
+        j_last = int(math.floor(t_end / self.output_dt + 1e-9))
+        if j_last >= j_first:
+            n_need = j_last * self.oversample  # last internal sample needed
+            self._sample_piston(n_need)
+            self._record(j_first, j_last)
+        self._time = max(self._time, t_end)
+
+    # --- internals -------------------------------------------------------------
+    def _sample_piston(self, n_need: int) -> None:
+        n_new = n_need + 1 - self._n_samples
+        if n_new <= 0:
+            return
+        times = (self._n_samples + np.arange(n_new)) * self.dt
+        if self.motion is None:
+            xs = np.full(n_new, self._x_last)
+        else:
+            xs = np.asarray(self.motion.position(times), dtype=float).reshape(n_new)
+            if not np.all(np.isfinite(xs)):
+                raise ValueError(f"the piston motion returned a non-finite position near t = {times[0]:.4f} s")
+        if self._x_ref is None:
+            self._x_ref = float(xs[0])
+        self._reserve(n_new)
+        self._buf[self._used : self._used + n_new] = xs - self._x_ref
+        self._used += n_new
+        self._n_samples += n_new
+        self._x_last = float(xs[-1])
+
+    def _reserve(self, n_new: int) -> None:
+        if self._used + n_new <= self._buf.size:
+            return
+        keep = self.n_taps - 1  # all that future outputs can reach back to
+        tail = self._buf[self._used - keep : self._used].copy()
+        self._base += self._used - keep
+        cap = max(self._buf.size, keep + n_new + 4096)
+        if cap > self._buf.size:
+            self._buf = np.zeros(cap)
+        self._buf[:keep] = tail
+        self._used = keep
+
+    def _record(self, j_first: int, j_last: int) -> None:
+        view = np.lib.stride_tricks.sliding_window_view(self._buf[: self._used], self.n_taps)
+        rows = max(1, (1 << 20) // self.n_taps)  # bound the gathered windows to ~8 MB
+        for j0 in range(j_first, j_last + 1, rows):
+            js = np.arange(j0, min(j0 + rows, j_last + 1))
+            values = view[js * self.oversample - self._base] @ self._taps_rev + self._static
+            for j, row in zip(js, values):
+                self.recorder.append(j * self.output_dt, row)
