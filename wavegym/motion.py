@@ -160,13 +160,15 @@ class SpectrumMotion(PistonMotion):
     """First-order irregular piston motion for a JONSWAP / Pierson-Moskowitz sea of Hs, Tp.
 
     The target surface-elevation spectrum is discretised into ``n_components``
-    equal bins between ``f_min`` and ``f_max`` (default 0.5/Tp to 3/Tp) and scaled
-    so that 4 sqrt(m0) = Hs exactly on that grid.  Component i has the wave
+    equal bins of width df = (f_max - f_min) / n_components between ``f_min`` and
+    ``f_max`` (default 0.5/Tp to 3/Tp; the bin centres are whole multiples of df,
+    so the band may shift by up to df/2) and scaled so that 4 sqrt(m0) = Hs
+    exactly on that grid.  Component i has the wave
     amplitude a_i = sqrt(2 S(f_i) df), the piston amplitude A_i = a_i / (H/S)(f_i, h)
     (inverse Biesel, so the waves generated have the target spectrum to first
     order) and a uniformly random phase drawn from ``np.random.default_rng(seed)``.
     The motion is ramped in with a half-cosine over ``ramp_time`` (default
-    3 Tp) and repeats itself after 1/df s.
+    3 Tp) and repeats itself exactly after ``repeat_period`` = 1/df s.
     """
 
     def __init__(
@@ -202,8 +204,10 @@ class SpectrumMotion(PistonMotion):
         self.spectrum = str(spectrum).lower()
         self.seed = seed
 
+        # frequencies on whole multiples of df, so the motion repeats exactly after 1/df
         self.df = (self.f_max - self.f_min) / self.n_components
-        self.frequencies = self.f_min + (np.arange(self.n_components) + 0.5) * self.df
+        first = max(1, int(round(self.f_min / self.df + 0.5)))
+        self.frequencies = (first + np.arange(self.n_components)) * self.df
         shape = spectrum_shape(self.frequencies, self.tp, self.spectrum, self.gamma)
         m0 = (self.hs / 4.0) ** 2
         self.variance_density = shape * m0 / (np.sum(shape) * self.df)

@@ -1,0 +1,165 @@
+"""Linear dispersion and first-order wave-maker theory against hand values and limits."""
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from wavegym import theory
+from wavegym.reference import KOBE, load_table5
+
+g = theory.G
+
+
+def test_biesel_hand_values_from_the_issue():
+    # T = 1.95 s, h = 0.4 m, A = 33 mm: H/2 = 23.0 mm (the paper prints 14.0)
+    assert theory.biesel_piston(1.95, 0.4) * 33.0 == pytest.approx(23.0, abs=0.05)
+    # T = 1.15 s, h = 1.1 m, A = 16.5 mm: H/2 = 32.4 mm
+    assert theory.biesel_piston(1.15, 1.1) * 16.5 == pytest.approx(32.4, abs=0.05)
+
+
+def test_biesel_against_eq8_written_out():
+    # Eq. (8) of the paper evaluated literally with the finite-depth k
+    for T, h in [(1.95, 0.4), (1.95, 1.1), (1.15, 0.75), (3.0, 0.2)]:
+        kh = theory.wavenumber(T, h) * h
+        direct = 2 * math.sinh(kh) ** 2 / (kh + math.sinh(kh) * math.cosh(kh))
+        assert theory.biesel_piston(T, h) == pytest.approx(direct, rel=1e-13)
+
+
+def test_paper_biesel_column_is_the_deep_water_wavenumber():
+    rows = load_table5()
+    assert len(rows) == 18
+    for r in rows:
+        deep = theory.biesel_piston_deep_water_k(r.T, r.h) * r.A
+        assert deep == pytest.approx(r.paper_biesel_amplitude, abs=0.15e-3), (r.T, r.A, r.h)
+    # the case the issue names: 14.0 mm from the deep-water k, 23.0 mm from the right one
+    assert theory.biesel_piston_deep_water_k(1.95, 0.4) * 33.0 == pytest.approx(14.0, abs=0.05)
+    # for the shallow T = 1.95 s cases the correct Biesel differs from the paper's column by > 3 mm
+    for r in rows:
+        if r.T == 1.95 and r.h < 1.0:
+            assert theory.biesel_piston(r.T, r.h) * r.A - r.paper_biesel_amplitude > 3.0e-3
+
+
+def test_relative_depth_matches_table2():
+    rows = {(r.T, r.h): r.h_over_lambda for r in load_table5()}
+    for (T, h), h_over_l in rows.items():
+        assert round(theory.relative_depth(T, h), 2) == pytest.approx(h_over_l, abs=1e-9)
+
+
+def test_dispersion_residual_from_shallow_to_deep():
+    kh = np.logspace(-3, 3, 601)
+    for h in (0.05, 1.0, 40.0):
+        omega = np.sqrt(g * kh / h * np.tanh(kh))
+        k = theory.wavenumber_from_omega(omega, h)
+        residual = np.abs(omega ** 2 - g * k * np.tanh(k * h)) / omega ** 2
+        assert residual.max() < 1e-12
+        assert np.max(np.abs(k * h - kh) / kh) < 1e-12
+
+
+def test_wavenumber_zero_frequency_and_validation():
+    assert theory.wavenumber_from_omega(0.0, 1.0) == 0.0
+    with pytest.raises(ValueError, match="T"):
+        theory.wavenumber(-1.0, 1.0)
+    with pytest.raises(ValueError, match="h"):
+        theory.wavenumber(1.0, 0.0)
+    with pytest.raises(ValueError, match="omega"):
+        theory.wavenumber_from_omega(np.nan, 1.0)
+
+
+def test_shallow_water_limits():
+    h = 0.1
+    T = 2 * math.pi / (1e-3 / h * math.sqrt(g * h))  # kh ~ 1e-3
+    c0 = math.sqrt(g * h)
+    assert theory.wavenumber(T, h) * h == pytest.approx(1e-3, rel=1e-6)
+    assert theory.phase_velocity(T, h) == pytest.approx(c0, rel=1e-6)
+    assert theory.group_velocity(T, h) == pytest.approx(c0, rel=1e-6)
+    assert theory.biesel_piston(T, h) == pytest.approx(1e-3, rel=1e-6)  # H/S -> kh
+    assert theory.biesel_flap(T, h) == pytest.approx(0.5e-3, rel=1e-5)  # H/S -> kh/2
+
+
+def test_deep_water_limits():
+    T, h = 1.0, 1000.0  # kh ~ 4000
+    c_deep = g * T / (2 * math.pi)
+    assert theory.wavenumber(T, h) == pytest.approx(theory.deep_water_wavenumber(T), rel=1e-14)
+    assert theory.phase_velocity(T, h) == pytest.approx(c_deep, rel=1e-13)
+    assert theory.group_velocity(T, h) == pytest.approx(0.5 * c_deep, rel=1e-13)
+    assert theory.biesel_piston(T, h) == pytest.approx(2.0, rel=1e-13)
+    assert theory.biesel_flap(T, h) == pytest.approx(2.0, rel=1e-3)
+
+
+def test_extreme_kh_gives_no_overflow_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        kh = np.array([0.0, 1e-9, 1e-3, 1.0, 50.0, 800.0, 1e6])
+        n = theory.group_velocity_ratio_kh(kh)
+        assert n[0] == 1.0 and n[-1] == 0.5
+        assert np.all(np.diff(n) <= 0)
+        assert theory.piston_transfer_kh(kh)[-1] == 2.0
+        assert np.isfinite(theory.flap_transfer_kh(kh)).all()
+        assert theory.dynamic_pressure_factor_kz(1e3, 1.0, 0.0) == 0.0
+
+
+def test_group_velocity_matches_finite_difference_of_dispersion():
+    for T, h in [(1.95, 0.4), (1.15, 1.1), (5.0, 3.0)]:
+        omega = 2 * math.pi / T
+        d = 1e-6 * omega
+        k1 = theory.wavenumber_from_omega(omega - d, h)
+        k2 = theory.wavenumber_from_omega(omega + d, h)
+        assert theory.group_velocity(T, h) == pytest.approx(2 * d / (k2 - k1), rel=1e-7)
+
+
+def test_vectorised_over_period_and_depth():
+    T = np.array([1.15, 1.95, 3.0])
+    h = np.array([[0.4], [1.1]])
+    for fn in (theory.wavenumber, theory.phase_velocity, theory.group_velocity, theory.biesel_piston, theory.biesel_flap):
+        out = fn(T, h)
+        assert out.shape == (2, 3)
+        for i in range(2):
+            for j in range(3):
+                assert out[i, j] == pytest.approx(fn(float(T[j]), float(h[i, 0])), rel=1e-14)
+    assert isinstance(theory.biesel_piston(1.95, 0.4), float)
+
+
+def test_flap_against_formula_written_out():
+    for kh in (0.1, 1.0, 3.0):
+        direct = 4 * math.sinh(kh) * (kh * math.sinh(kh) - math.cosh(kh) + 1) / (kh * (math.sinh(2 * kh) + 2 * kh))
+        assert theory.flap_transfer_kh(kh) == pytest.approx(direct, rel=1e-12)
+
+
+def test_inverse_biesel_round_trip():
+    H = 0.046
+    S = theory.piston_stroke_for_height(H, 1.95, 0.4)
+    assert S * theory.biesel_piston(1.95, 0.4) == pytest.approx(H, rel=1e-14)
+    # the 33 mm piston amplitude of the issue's case makes 23.0 mm
+    assert theory.piston_amplitude_for_amplitude(0.0230, 1.95, 0.4) == pytest.approx(0.033, abs=0.0001)
+    with pytest.raises(ValueError, match="H"):
+        theory.piston_stroke_for_height(-1.0, 1.95, 0.4)
+
+
+def test_steepness_ursell_and_pressure_factor_hand_values():
+    T, h, H = 1.95, 0.4, 0.046
+    L = 2 * math.pi / theory.wavenumber(T, h)
+    assert L == pytest.approx(3.589, abs=0.001)
+    assert theory.wave_steepness(H, T, h) == pytest.approx(H / L, rel=1e-14)
+    assert theory.ursell_number(H, T, h) == pytest.approx(H * L ** 2 / h ** 3, rel=1e-14)
+    assert theory.ursell_number(H, T, h) == pytest.approx(9.26, abs=0.01)
+    k = theory.wavenumber(T, h)
+    assert theory.dynamic_pressure_factor(T, h, 0.0) == pytest.approx(1 / math.cosh(k * h), rel=1e-14)
+    assert theory.dynamic_pressure_factor(T, h, h) == pytest.approx(1.0, rel=1e-14)
+    assert theory.dynamic_pressure_factor(T, h, 0.1) == pytest.approx(math.cosh(0.1 * k) / math.cosh(k * h), rel=1e-13)
+    with pytest.raises(ValueError, match="z"):
+        theory.dynamic_pressure_factor(T, h, 0.5)
+
+
+def test_kobe_constants():
+    assert KOBE.length == 60.0 and KOBE.width == 6.0
+    assert KOBE.gauge_x == 24.6 and KOBE.pressure_x == 24.6 and KOBE.pressure_z == 0.0
+    assert KOBE.obstacle_length == 0.5 and KOBE.obstacle_height == 0.4 and KOBE.obstacle_depth == 0.6
+    assert KOBE.obstacle_x0 == pytest.approx(24.35)
+    assert len(KOBE.cases()) == 18
+    gauge, pressure = KOBE.probes()
+    assert (gauge.kind, gauge.x) == ("elevation", 24.6)
+    assert (pressure.kind, pressure.x, pressure.z) == ("pressure", 24.6, 0.0)
+    row = load_table5()[5]
+    assert (row.T, row.A, row.h, row.exp_amplitude, row.paper_biesel_amplitude) == pytest.approx(
+        (1.95, 0.033, 0.4, 0.0205, 0.0140))
