@@ -350,7 +350,8 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
     else:
         arrival = x_far_probe / cg
         cycles = scene.output.steady_cycles
-        run_time = ramp + arrival + cycles * T
+        # up to a whole output sample, so the last steady cycle is recorded to its end
+        run_time = math.ceil((ramp + arrival + cycles * T) / scene.output.dt - 1e-9) * scene.output.dt
         reasons.append(f"duration {run_time:.3g} s = ramp {ramp:.3g} s + front at the farthest probe "
                        f"({x_far_probe:g} m / cg {cg:.3g} m/s = {arrival:.3g} s) + {cycles} steady cycles x {T:g} s")
 

@@ -1,0 +1,411 @@
+"""What a run leaves behind: probes.csv, summary.json, a plot, particle snapshots.
+
+``probes.csv`` and ``summary.json`` are an interface: ``wavegym run`` and
+``wavegym replay`` write them the same way and other tools read them.
+
+* probes.csv: header ``t`` then one column per probe named by the probe's
+  name; SI units (s, m for elevation, Pa for gauge pressure).  Rows can be
+  appended as a run goes, so an interrupted run keeps what it wrote.
+* summary.json: at least ``depth`` (m) and ``probes`` (a list of objects with
+  ``name``, ``kind``, ``x``, ``z``); a run adds the plan, the steady
+  amplitudes, the cost, the versions and whether it stopped early.
+
+Matplotlib is imported only by the plotting functions (Agg backend).
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import platform
+import sys
+from pathlib import Path
+from typing import Iterable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from .probes import ELEVATION, PRESSURE, Probe
+
+UNITS = {ELEVATION: "m", PRESSURE: "Pa"}
+
+
+# --- probes.csv -----------------------------------------------------------------------
+def probe_header(probes: Sequence[Probe]) -> list[str]:
+    return ["t"] + [p.name for p in probes]
+
+
+class ProbeCSV:
+    """probes.csv written as the run goes: each :meth:`write` appends rows and flushes.
+
+    ``append=True`` continues an existing file (its header must match).
+    """
+
+    def __init__(self, path, probes: Sequence[Probe], append: bool = False):
+        self.path = Path(path)
+        self.header = probe_header(probes)
+        self.rows = 0
+        self.last_time = -math.inf
+        exists = self.path.is_file() and self.path.stat().st_size > 0
+        if append and exists:
+            with self.path.open(newline="") as f:
+                first = next(csv.reader(f), None)
+            if first != self.header:
+                raise ValueError(f"{self.path}: header {first} does not match the probes {self.header}")
+            self._f = self.path.open("a", newline="")
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._f = self.path.open("w", newline="")
+            self._f.write(",".join(self.header) + "\n")
+            self._f.flush()
+
+    def write(self, t, values) -> int:
+        """Append rows t[i], values[i, :]; returns how many were written."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        values = np.asarray(values, dtype=float).reshape(len(t), len(self.header) - 1)
+        if len(t) == 0:
+            return 0
+        buf = io.StringIO()
+        np.savetxt(buf, np.column_stack([t, values]), fmt="%.9g", delimiter=",")
+        self._f.write(buf.getvalue())
+        self._f.flush()
+        self.rows += len(t)
+        self.last_time = float(t[-1])
+        return len(t)
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def write_probes_csv(path, t, values, probes: Sequence[Probe], append: bool = False) -> Path:
+    """Write (or with ``append=True`` continue) a probes.csv with these samples."""
+    with ProbeCSV(path, probes, append=append) as w:
+        w.write(t, values)
+    return Path(path)
+
+
+def read_probes_csv(path) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(probe names, t, values[n, nprobe]) of a probes.csv."""
+    path = Path(path)
+    with path.open(newline="") as f:
+        header = next(csv.reader(f))
+    if not header or header[0] != "t":
+        raise ValueError(f"{path}: the first column must be 't', got {header[:1]}")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.size == 0:
+        data = np.empty((0, len(header)))
+    return header[1:], data[:, 0].copy(), data[:, 1:].copy()
+
+
+def finite_rows(t, values) -> int:
+    """How many leading rows are entirely finite (a diverged run never writes NaN)."""
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 1:
+        values = values[:, None]
+    ok = np.isfinite(np.asarray(t, dtype=float)) & np.all(np.isfinite(values), axis=1)
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if bad.size else int(len(ok))
+
+
+# --- summary.json ------------------------------------------------------------------------
+def versions() -> dict:
+    """Versions of what produced the numbers (numba read from its metadata, not imported)."""
+    from importlib import metadata
+
+    from . import __version__
+
+    out = {"wavegym": __version__, "numpy": np.__version__, "python": platform.python_version(),
+           "platform": platform.platform()}
+    try:
+        out["numba"] = metadata.version("numba")
+    except metadata.PackageNotFoundError:
+        out["numba"] = None
+    return out
+
+
+def _jsonable(obj):
+    """numpy scalars/arrays, paths, dataclass-free containers -> JSON; NaN/inf -> null."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer, int)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    if obj is None or isinstance(obj, str):
+        return obj
+    if hasattr(obj, "to_dict"):
+        return _jsonable(obj.to_dict())
+    return str(obj)
+
+
+def write_summary(path, summary: Mapping) -> Path:
+    """Write ``summary`` as JSON; it must hold ``depth`` and a ``probes`` list
+    (name, kind, x, z).  Non-finite numbers become null, never NaN."""
+    if "depth" not in summary or "probes" not in summary:
+        raise ValueError("a summary needs 'depth' and 'probes'")
+    for p in summary["probes"]:
+        if isinstance(p, Probe):
+            continue
+        missing = {"name", "kind", "x", "z"} - set(p)
+        if missing:
+            raise ValueError(f"summary probe {p!r} lacks {sorted(missing)}")
+    data = _jsonable({k: ([p.as_dict() if isinstance(p, Probe) else p for p in v] if k == "probes" else v)
+                      for k, v in summary.items()})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    tmp.replace(path)  # a reader never sees half a summary
+    return path
+
+
+def steady_amplitudes(t, values, probes: Sequence[Probe], windows: Iterable, linear: Optional[Mapping] = None) -> dict:
+    """Steady amplitude of each probe's record over its window (from the plan).
+
+    ``windows``: objects with ``probe``, ``t_start``, ``t_end``; ``linear``:
+    first-order amplitudes by probe name to compare against.  Returns
+    {name: {kind, unit, amplitude, t_start, t_end, linear_theory, ratio_to_theory}}
+    with amplitude None where the record does not cover the window.
+    """
+    from .analysis import NotEnoughWaves, steady_amplitude
+
+    t = np.asarray(t, dtype=float)
+    values = np.asarray(values, dtype=float)
+    linear = dict(linear or {})
+    index = {p.name: j for j, p in enumerate(probes)}
+    out = {}
+    for w in windows:
+        j = index[w.probe]
+        p = probes[j]
+        entry = {"kind": p.kind, "unit": UNITS[p.kind], "t_start": w.t_start, "t_end": w.t_end,
+                 "amplitude": None, "linear_theory": linear.get(p.name), "ratio_to_theory": None}
+        dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+        covered = len(t) > 1 and t[-1] >= w.t_end - dt - 1e-9 and t[0] <= w.t_start
+        if not covered:
+            entry["note"] = "the record does not cover the steady window"
+        else:
+            # zero crossings about the window's mean: a pressure record's hydrostatic part drops out
+            try:
+                res = steady_amplitude(t, values[:, j], w.t_start, w.t_end)
+            except NotEnoughWaves as e:
+                entry["note"] = str(e)
+            else:
+                entry["amplitude"] = res.amplitude if math.isfinite(res.amplitude) else None
+                entry["n_waves"] = res.n_waves
+                entry["period"] = res.period
+                ref = entry["linear_theory"]
+                if entry["amplitude"] is not None and ref:
+                    entry["ratio_to_theory"] = entry["amplitude"] / ref
+        out[p.name] = entry
+    return out
+
+
+def make_summary(scene, plan, *, t, values, wall_seconds: float, steps: int, particles: int,
+                 stopped_early: bool = False, diverged: Optional[str] = None, model: str = "",
+                 extra: Optional[Mapping] = None) -> dict:
+    """The run's summary.json content: scene, plan, steady amplitudes, cost, versions."""
+    try:
+        steady = steady_amplitudes(t, values, scene.probes, plan.steady_windows, plan.linear_amplitudes)
+    except ImportError as e:  # the analysis module is missing in this install
+        steady = {"error": f"no steady amplitudes: {e}"}
+    simulated = float(t[-1]) if len(t) else 0.0
+    particle_steps = float(particles) * float(steps)
+    summary = {
+        "scene": scene.name,
+        "depth": scene.depth,
+        "probes": [p.as_dict() for p in scene.probes],
+        "units": {"t": "s", ELEVATION: "m", PRESSURE: "Pa"},
+        "tier": plan.tier,
+        "model": model or plan.tier,
+        "stopped_early": bool(stopped_early),
+        "diverged": diverged,
+        "simulated_time": simulated,
+        "planned_duration": plan.duration,
+        "steady_amplitudes": steady,
+        "cost": {
+            "wall_seconds": wall_seconds,
+            "steps": int(steps),
+            "particles": int(particles),
+            "particle_steps": particle_steps,
+            "particle_steps_per_s": particle_steps / wall_seconds if wall_seconds > 0 and particles else None,
+            "estimated_seconds": plan.est_seconds,
+        },
+        "plan": plan.to_dict(),
+        "scene_definition": scene.to_dict(),
+        "versions": versions(),
+        "command": sys.argv,
+    }
+    if extra:
+        summary.update(extra)
+    return summary
+
+
+# --- plots ---------------------------------------------------------------------------
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_probes(path, t, values, probes: Sequence[Probe], theory=None, title: str = "",
+                windows: Iterable = (), label: str = "model") -> Path:
+    """PNG of each probe's record, one panel per probe, with ``theory`` = (t, values)
+    of the linear tier (same probe columns) overlaid and the steady windows shaded."""
+    plt = _pyplot()
+    t = np.asarray(t, dtype=float)
+    values = np.asarray(values, dtype=float).reshape(len(t), len(probes))
+    windows = {w.probe: w for w in windows}
+    fig, axes = plt.subplots(len(probes), 1, figsize=(10, 2.6 * len(probes) + 0.6), sharex=True, squeeze=False)
+    for j, (p, ax) in enumerate(zip(probes, axes[:, 0])):
+        scale, unit = (1e3, "mm") if p.kind == ELEVATION else (1.0, "Pa")
+        what = "eta" if p.kind == ELEVATION else "p"
+        if p.name in windows:
+            w = windows[p.name]
+            ax.axvspan(w.t_start, w.t_end, color="0.92", zorder=0, label="steady window")
+        if theory is not None:
+            tt, tv = theory
+            tv = np.asarray(tv, dtype=float).reshape(len(tt), len(probes))
+            ax.plot(tt, tv[:, j] * scale, color="tab:orange", lw=1.0, ls="--", label="linear theory")
+        ax.plot(t, values[:, j] * scale, color="tab:blue", lw=1.0, label=label)
+        where = f"x = {p.x:g} m" + (f", z = {p.z:g} m" if p.kind == PRESSURE else "")
+        ax.set_ylabel(f"{what} ({unit})")
+        ax.set_title(f"{p.name} ({p.kind}, {where})", fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+        if j == 0:
+            ax.legend(loc="upper left", fontsize=8)
+    axes[-1, 0].set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# --- particle snapshots -----------------------------------------------------------------
+_VTK_SKIP = {"x", "z", "u", "w"}
+
+
+def write_vtk(path, particles: Mapping[str, np.ndarray], time: Optional[float] = None, binary: bool = True) -> Path:
+    """Particles as a legacy VTK POLYDATA file (ParaView, VisIt): points (x, 0, z),
+    one vertex cell each, ``velocity`` = (u, 0, w) and every other 1-D array as a
+    point scalar (booleans and integers as int)."""
+    x = np.asarray(particles["x"], dtype=float)
+    z = np.asarray(particles["z"], dtype=float)
+    n = x.shape[0]
+    u = np.asarray(particles.get("u", np.zeros(n)), dtype=float)
+    w = np.asarray(particles.get("w", np.zeros(n)), dtype=float)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    title = "wavegym particles" + (f" t = {time:.6g} s" if time is not None else "")
+
+    with path.open("wb") as f:
+        def text(s):
+            f.write(s.encode("ascii"))
+
+        def block(arr, dtype):
+            if binary:
+                f.write(np.ascontiguousarray(arr, dtype=dtype).tobytes())
+                f.write(b"\n")
+            else:
+                fmt = "%d" if np.dtype(dtype).kind == "i" else "%.7g"
+                buf = io.StringIO()
+                np.savetxt(buf, np.asarray(arr).reshape(len(arr), -1), fmt=fmt)
+                text(buf.getvalue())
+
+        text(f"# vtk DataFile Version 3.0\n{title}\n{'BINARY' if binary else 'ASCII'}\nDATASET POLYDATA\n")
+        text(f"POINTS {n} float\n")
+        block(np.column_stack([x, np.zeros(n), z]), ">f4")
+        text(f"VERTICES {n} {2 * n}\n")
+        block(np.column_stack([np.ones(n, dtype=np.int64), np.arange(n)]), ">i4")
+        text(f"POINT_DATA {n}\n")
+        text("VECTORS velocity float\n")
+        block(np.column_stack([u, np.zeros(n), w]), ">f4")
+        for name, arr in particles.items():
+            arr = np.asarray(arr)
+            if name in _VTK_SKIP or arr.ndim != 1 or arr.shape[0] != n:
+                continue
+            is_int = arr.dtype.kind in "biu"
+            text(f"SCALARS {name} {'int' if is_int else 'float'} 1\nLOOKUP_TABLE default\n")
+            block(arr.astype(np.int64) if is_int else arr, ">i4" if is_int else ">f4")
+    return path
+
+
+class AnimationFrames:
+    """Fluid particle frames kept in memory (float32) for :func:`animate`."""
+
+    def __init__(self):
+        self.frames: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def add(self, t: float, particles: Mapping[str, np.ndarray]) -> None:
+        fluid = np.asarray(particles.get("fluid", np.ones(len(particles["x"]), bool)))
+        speed = np.hypot(particles["u"], particles["w"])[fluid]
+        self.frames.append((float(t), np.asarray(particles["x"])[fluid].astype(np.float32),
+                            np.asarray(particles["z"])[fluid].astype(np.float32), speed.astype(np.float32)))
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+
+def animate(path, frames: AnimationFrames, depth: float, fps: int = 10, title: str = "") -> Path:
+    """GIF (pillow) or MP4 (ffmpeg, if installed) of the fluid particles coloured by speed."""
+    if not len(frames):
+        raise ValueError("no frames to animate")
+    plt = _pyplot()
+    from matplotlib import animation
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        writer = animation.PillowWriter(fps=fps)
+    elif suffix == ".mp4":
+        if not animation.writers.is_available("ffmpeg"):
+            raise ValueError(f"{path}: MP4 needs ffmpeg on the PATH; write a .gif instead")
+        writer = animation.FFMpegWriter(fps=fps)
+    else:
+        raise ValueError(f"{path}: the animation must be a .gif or .mp4 file")
+    xs = np.concatenate([f[1] for f in frames.frames])
+    vmax = max(float(np.percentile(np.concatenate([f[3] for f in frames.frames]), 99)), 1e-6)
+    fig, ax = plt.subplots(figsize=(10, 3))
+    t0, x0, z0, s0 = frames.frames[0]
+    sc = ax.scatter(x0, z0, c=s0, s=2, cmap="viridis", vmin=0, vmax=vmax, linewidths=0)
+    ax.set_xlim(float(xs.min()), float(xs.max()))
+    ax.set_ylim(0, 1.6 * depth)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    fig.colorbar(sc, ax=ax, label="speed (m/s)")
+    label = ax.set_title("")
+
+    def draw(i):
+        t, x, z, s = frames.frames[i]
+        sc.set_offsets(np.column_stack([x, z]))
+        sc.set_array(s)
+        label.set_text(f"{title}  t = {t:.2f} s".strip())
+        return sc, label
+
+    anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(str(path), writer=writer)
+    plt.close(fig)
+    return path
