@@ -237,7 +237,8 @@ def steady_amplitude(
     """Steady-state amplitude as the reference paper's Table 5 defines it: mean H/2 over the
     complete zero-crossing waves between ``t_start`` and ``t_end`` (end of record if None).
 
-    Crossings are about ``level`` (the window's mean if None).  Raises
+    Crossings are about ``level`` (the mean water level over the complete
+    waves in the window if None, see :func:`zero_crossing_waves`).  Raises
     :class:`NotEnoughWaves` when the window holds fewer than ``min_waves``
     complete waves (including a window that never crosses the level).
     """
@@ -304,7 +305,7 @@ def steady_window(
         t_end = float(t_max)
     if t_end - t_start < min_cycles * period:
         raise NotEnoughWaves(
-            f"steady window [{t_start:.3f}, {t_end:.3f}] s holds fewer than {min_cycles} periods of {period} s "
+            f"steady window [{t_start:.3f}, {t_end:.3f}] s holds fewer than {min_cycles:g} periods of {period:g} s "
             f"(t_max = {t_max})",
             0,
         )
@@ -439,8 +440,8 @@ def celerity(
     tw, aw = _window(t, a, t_start, t_end)
     _, bw = _window(t, b, t_start, t_end)
     lag_guess = None if c_guess is None else dx / float(c_guess)
-    ta = zero_crossings(tw, aw, "up", level if level is not None else float(np.mean(aw)))
-    tb = zero_crossings(tw, bw, "up", level if level is not None else float(np.mean(bw)))
+    ta = zero_crossings(tw, aw, "up", level if level is not None else _mean_level(tw, aw, "up"))
+    tb = zero_crossings(tw, bw, "up", level if level is not None else _mean_level(tw, bw, "up"))
     if ta.size < 2 or tb.size < 2:
         raise NotEnoughWaves(f"celerity needs at least 2 up-crossings at each probe, got {ta.size} and {tb.size}",
                              max(min(ta.size, tb.size) - 1, 0))

@@ -1,0 +1,230 @@
+"""Wave analysis on synthetic signals with known answers, and its edge cases."""
+import math
+
+import numpy as np
+import pytest
+
+from wavegym import theory
+from wavegym.analysis import (
+    NotEnoughWaves,
+    celerity,
+    compare,
+    envelope,
+    front_arrival_time,
+    reflection_arrival_time,
+    spectrum,
+    steady_amplitude,
+    steady_window,
+    zero_crossing_waves,
+    zero_crossings,
+)
+from wavegym.motion import RegularMotion, SpectrumMotion
+
+DT = 0.02
+T = 1.95
+OMEGA = 2 * math.pi / T
+A = 0.03
+
+
+def _t(duration=60.0, dt=DT):
+    return np.arange(0.0, duration, dt)
+
+
+def test_sinusoid_crossings_heights_periods():
+    t = _t()
+    eta = A * np.sin(OMEGA * t)
+    # linear interpolation misses a sine's root by w^2 p (1 - p) (1 - 2p) dt^3 / 6 <= 1.3e-6 s here
+    # (p: where the root falls between the two samples)
+    up = zero_crossings(t, eta, "up")
+    # sin crosses upward at t = n T (n >= 1; the t = 0 sample sits on the level)
+    assert np.max(np.abs(up - T * np.arange(1, up.size + 1))) < 1.5e-6
+    down = zero_crossings(t, eta, "down")
+    assert np.max(np.abs(down - T * (np.arange(down.size) + 0.5))) < 1.5e-6
+    for kind in ("up", "down"):
+        w = zero_crossing_waves(t, eta, kind)
+        assert w.n >= 29
+        assert np.max(np.abs(w.height - 2 * A)) < 1e-7
+        assert np.max(np.abs(w.period - T)) < 3e-6  # two crossing errors of opposite sign
+        assert np.max(np.abs(w.crest - A)) < 1e-7 and np.max(np.abs(w.trough - A)) < 1e-7
+
+
+def test_stokes_like_asymmetric_wave_crest_and_trough():
+    a1, a2 = A, 0.25 * A * 0.5  # second-order bound harmonic: sharper crests, flatter troughs
+    t = _t()
+    eta = a1 * np.cos(OMEGA * t) + a2 * np.cos(2 * OMEGA * t)
+    for kind in ("up", "down"):
+        w = zero_crossing_waves(t, eta, kind)
+        assert np.max(np.abs(w.crest - (a1 + a2))) < 1e-6
+        assert np.max(np.abs(w.trough - (a1 - a2))) < 1e-6
+        assert np.max(np.abs(w.height - 2 * a1)) < 1e-6
+        assert w.level == pytest.approx(0.0, abs=1e-7)
+    s = steady_amplitude(t, eta, 10.0, 50.0)
+    assert s.amplitude == pytest.approx(a1, rel=1e-5)
+    assert s.crest == pytest.approx(a1 + a2, rel=1e-5) and s.trough == pytest.approx(a1 - a2, rel=1e-5)
+
+
+def test_mean_level_shift_does_not_change_amplitude():
+    t = _t()
+    eta = A * np.sin(OMEGA * t) + 0.004  # the paper's "average shift"
+    s = steady_amplitude(t, eta, 10.3, 50.0)  # a window that is not a whole number of periods
+    assert s.amplitude == pytest.approx(A, rel=1e-6)
+    assert s.mean_level == pytest.approx(0.004, abs=1e-8)
+    assert s.crest == pytest.approx(A, rel=1e-5) and s.trough == pytest.approx(A, rel=1e-5)
+    assert s.period == pytest.approx(T, rel=1e-6)
+    assert s.n_waves == 19  # up-crossings at 6 T = 11.7 s ... 25 T = 48.75 s
+    assert s.std < 1e-8
+
+
+def test_noise_changes_the_amplitude_little():
+    rng = np.random.default_rng(1)
+    t = _t(120.0)
+    eta = A * np.sin(OMEGA * t) + rng.normal(0.0, 0.01 * A, t.size)
+    s = steady_amplitude(t, eta, 5.0)
+    assert s.amplitude == pytest.approx(A, rel=0.03)
+    assert s.period == pytest.approx(T, rel=0.002)
+    assert s.n_waves >= 58
+
+
+def test_ramp_up_and_the_window_from_the_arrival_time():
+    x, h = 24.6, 0.4
+    ramp = 3 * T
+    arrival = front_arrival_time(x, T, h)
+    assert arrival == pytest.approx(x / theory.group_velocity(T, h))
+    t = _t(90.0)
+    # the ramped wave, delayed by the group travel time (dispersion left out on purpose)
+    eta = np.asarray(RegularMotion(T, A, ramp_time=ramp).position(t - arrival))
+    t0, t1 = steady_window(arrival, T, n_cycles=10, ramp_time=ramp, settle_cycles=1.25)
+    assert t0 == pytest.approx(arrival + ramp + 1.25 * T) and t1 == pytest.approx(t0 + 10 * T)
+    s = steady_amplitude(t, eta, t0, t1)
+    assert s.amplitude == pytest.approx(A, rel=1e-6)
+    assert s.n_waves == 9  # up-crossings at arrival + 5 T ... arrival + 14 T
+    # a window that includes the ramp underestimates the steady amplitude
+    early = steady_amplitude(t, eta, arrival, t1)
+    assert early.amplitude < 0.97 * A
+    assert early.waves.amplitude[0] < 0.6 * A and early.waves.amplitude[-1] == pytest.approx(A, rel=1e-6)
+    # the envelope of the ramped wave is half its steady value half way up the ramp
+    env = envelope(t, eta, level=0.0)
+    i = np.flatnonzero(env > 0.5 * A)[0]
+    assert t[i] == pytest.approx(arrival + ramp / 2, abs=0.1 * T)
+
+
+def test_steady_window_limits():
+    assert reflection_arrival_time(24.6, 60.0, T, 0.4) == pytest.approx((120 - 24.6) / theory.group_velocity(T, 0.4))
+    t0, t1 = steady_window(10.0, 2.0, n_cycles=10, t_max=20.0, settle_cycles=0)
+    assert (t0, t1) == (10.0, 20.0)
+    with pytest.raises(NotEnoughWaves, match="fewer than 2 periods") as e:
+        steady_window(10.0, 2.0, n_cycles=10, settle_cycles=0, t_max=13.0)
+    assert e.value.n_waves == 0
+
+
+def test_spectrum_of_a_sinusoid_and_of_white_noise():
+    t = _t(400.0)
+    s = spectrum(t, A * np.sin(OMEGA * t + 0.3), n_segments=4)
+    assert s.hm0 == pytest.approx(2 * math.sqrt(2) * A, rel=0.01)
+    assert s.tp == pytest.approx(T, rel=0.01)
+    assert s.n_averages == 4
+    rng = np.random.default_rng(2)
+    noise = rng.normal(0.0, 0.01, t.size)
+    sn = spectrum(t, noise, n_segments=8)
+    assert sn.m0 == pytest.approx(np.var(noise), rel=0.01)
+    assert np.sum(sn.psd) * sn.df == pytest.approx(sn.m0)
+
+
+def test_spectrum_of_a_jonswap_sea_recovers_hs_and_tp():
+    sea = SpectrumMotion(hs=0.08, tp=1.6, depth=2.0, n_components=256, seed=4)
+    t = np.arange(0.0, sea.repeat_period, 0.05)
+    eta = (np.sin(np.outer(t, sea.omegas) + sea.phases) @ sea.wave_amplitudes)  # the first-order sea itself
+    s = spectrum(t, eta, n_segments=8)
+    assert s.hm0 == pytest.approx(0.08, rel=0.03)
+    assert s.tp == pytest.approx(1.6, rel=0.05)
+
+
+def test_spectrum_needs_uniform_sampling():
+    t = np.sort(np.random.default_rng(0).uniform(0, 10, 500))
+    with pytest.raises(ValueError, match="uniformly sampled"):
+        spectrum(t, np.sin(t))
+
+
+def test_celerity_from_two_probes():
+    t = _t(60.0, 0.01)
+    c_true, dx = 2.0, 1.5  # less than a wavelength apart (L = 3.9 m)
+    a = A * np.sin(OMEGA * t)
+    b = A * np.sin(OMEGA * (t - dx / c_true))
+    for method, tol in (("crossings", 1e-5), ("xcorr", 1e-3)):
+        c = celerity(t, a, b, dx, method=method, t_start=5.0)
+        assert c.c == pytest.approx(c_true, rel=tol), method
+        assert c.lag == pytest.approx(dx / c_true, rel=tol)
+    # more than a wavelength apart: the guess picks the right period
+    dx_far = 9.0
+    b_far = A * np.sin(OMEGA * (t - dx_far / c_true))
+    for method, tol in (("crossings", 1e-5), ("xcorr", 1e-3)):
+        c = celerity(t, a, b_far, dx_far, method=method, t_start=5.0, c_guess=1.7)
+        assert c.c == pytest.approx(c_true, rel=tol), method
+    with pytest.raises(ValueError, match="method"):
+        celerity(t, a, b, dx, method="magic")
+
+
+def test_compare_amplitude_phase_rmse():
+    t = _t(80.0)
+    tau = 0.1
+    ref = A * np.sin(OMEGA * t)
+    series = 1.05 * A * np.sin(OMEGA * (t - tau))  # 5 % high, arriving 0.1 s late
+    cmp = compare(t, series, t, ref, t_start=5.0)
+    assert cmp.amplitude_error_pct == pytest.approx(5.0, abs=1e-3)
+    assert cmp.phase_error_s == pytest.approx(tau, abs=1e-3)
+    assert cmp.phase_error_rad == pytest.approx(OMEGA * tau, abs=1e-3)
+    assert cmp.frequency == pytest.approx(1 / T, rel=1e-3)
+    # rms of a (1.05 sin(w(t - tau)) - sin(wt)): |1.05 e^{-i w tau} - 1| a / sqrt 2
+    expected = abs(1.05 * np.exp(-1j * OMEGA * tau) - 1) * A / math.sqrt(2)
+    assert cmp.rmse == pytest.approx(expected, rel=0.01)
+    # a series that leads has a negative error; a different, uneven reference grid works
+    t_ref = np.sort(np.concatenate([np.arange(0.0, 80.0, 0.03), [12.3456]]))
+    lead = compare(t, A * np.sin(OMEGA * (t + 0.05)), t_ref, A * np.sin(OMEGA * t_ref), t_start=5.0)
+    assert lead.phase_error_s == pytest.approx(-0.05, abs=1e-3)
+    assert abs(lead.amplitude_error_pct) < 0.05
+
+
+def test_too_few_cycles_raise_not_enough_waves():
+    t = _t(60.0)
+    eta = A * np.sin(OMEGA * t)
+    with pytest.raises(NotEnoughWaves) as e:
+        steady_amplitude(t, eta, 10.0, 10.0 + 2.5 * T)  # up-crossings at 11.7 and 13.65 s only
+    assert e.value.n_waves == 1 and "only 1 complete" in e.value.reason
+    assert isinstance(e.value, ValueError)
+    with pytest.raises(NotEnoughWaves):
+        compare(t, eta, t, eta, t_start=10.0, t_end=12.0)
+
+
+def test_signal_that_never_crosses_zero():
+    t = _t(20.0)
+    eta = 0.05 + A * np.sin(OMEGA * t) * 0.5  # always above zero
+    w = zero_crossing_waves(t, eta, level=0.0)
+    assert w.n == 0 and w.height.size == 0
+    with pytest.raises(NotEnoughWaves, match="never crosses") as e:
+        steady_amplitude(t, eta, 0.0, level=0.0)
+    assert e.value.n_waves == 0
+    with pytest.raises(NotEnoughWaves, match="never crosses"):
+        steady_amplitude(t, np.full(t.size, 0.01), 0.0)  # constant: not even its mean is crossed
+    with pytest.raises(NotEnoughWaves):
+        celerity(t, np.full(t.size, 0.01), eta, 1.0)
+
+
+def test_nan_in_a_series_names_the_input():
+    t = _t(20.0)
+    eta = A * np.sin(OMEGA * t)
+    bad = eta.copy()
+    bad[37] = np.nan
+    with pytest.raises(ValueError, match=r"eta contains NaN at index 37"):
+        steady_amplitude(t, bad, 0.0)
+    with pytest.raises(ValueError, match=r"^ref contains NaN at index 37"):
+        compare(t, eta, t, bad)
+    with pytest.raises(ValueError, match=r"^series contains NaN"):
+        compare(t, bad, t, eta)
+    with pytest.raises(ValueError, match=r"eta_b contains NaN"):
+        celerity(t, eta, bad, 1.0)
+    tb = t.copy()
+    tb[3] = np.inf
+    with pytest.raises(ValueError, match=r"^t contains inf at index 3"):
+        spectrum(tb, eta)
+    with pytest.raises(ValueError, match="same length"):
+        zero_crossings(t[:-1], eta)
