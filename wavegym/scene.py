@@ -377,12 +377,22 @@ def record_duration(motion) -> float:
 class _Table:
     """One TOML table being read: takes keys with checks, then refuses leftovers."""
 
-    def __init__(self, source: str, where: str, data: Any):
+    def __init__(self, source: str, where: str, data: Any, allowed: tuple[str, ...] = ()):
         self.source = source
         self.where = where
+        self.allowed = allowed
         if not isinstance(data, dict):
             self.fail_table(f"must be a table, got {type(data).__name__} {data!r}")
         self.data = dict(data)
+        # unknown keys first: a misspelt key must not surface as "x is required"
+        for key in self.data:
+            if allowed and key not in allowed:
+                self.unknown(key)
+
+    def unknown(self, key: str):
+        close = difflib.get_close_matches(key, self.allowed, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        self.fail(key, f"is not a known key{hint}; known: {', '.join(self.allowed)}")
 
     def fail(self, key: str, msg: str):
         raise SceneError(f"{self.source}: {self.where}.{key} {msg}")
@@ -444,13 +454,13 @@ class _Table:
             self.fail(key, f"must be true or false, got {type(v).__name__} {v!r}")
         return v
 
-    def done(self, allowed_hint: str = ""):
+    def done(self):
         if self.data:
-            key = sorted(self.data)[0]
-            hint = f" ({allowed_hint})" if allowed_hint else ""
-            self.fail(key, f"is not a known key{hint}")
+            self.unknown(sorted(self.data)[0])
 
 
+NUMERICS_KEYS = ("dp", "coefh", "coefsound", "cfl", "alpha", "delta", "diffusion", "scheme", "damping_length",
+                 "damping_beta", "settle_time")
 _TOP_TABLES = ("scene", "tank", "piston", "probes", "obstacle", "waves", "output", "numerics")
 _WAVE_KEYS = {
     "regular": ("type", "period", "amplitude", "ramp_time", "ramp_periods", "phase"),
@@ -478,22 +488,23 @@ def parse_scene(text: str, source: str = "<string>", base_dir: Optional[Path] = 
         if required not in doc:
             raise SceneError(f"{source}: [{required}] is required")
 
-    meta = _Table(source, "[scene]", doc.get("scene", {}))
+    meta = _Table(source, "[scene]", doc.get("scene", {}), ("name", "description"))
     name = meta.string("name", default_name)
     if not name.strip():
         meta.fail("name", "must not be empty")
     description = meta.string("description", "")
-    meta.done("name, description")
+    meta.done()
 
-    tank = _read_tank(_Table(source, "[tank]", doc["tank"]))
-    piston = _read_piston(_Table(source, "[piston]", doc["piston"]))
+    tank = _read_tank(_Table(source, "[tank]", doc["tank"], ("length", "depth", "far_wall_reflections")))
+    piston = _read_piston(_Table(source, "[piston]", doc["piston"],
+                                    ("stroke_limit", "velocity_limit", "acceleration_limit")))
     obstacle = None
     if "obstacle" in doc:
-        obstacle = _read_obstacle(_Table(source, "[obstacle]", doc["obstacle"]), tank)
+        obstacle = _read_obstacle(_Table(source, "[obstacle]", doc["obstacle"], ("x0", "length", "height")), tank)
     probes = _read_probes(source, doc["probes"], tank, obstacle)
     waves = _read_waves(_Table(source, "[waves]", doc["waves"]), piston, base_dir)
-    output = _read_output(_Table(source, "[output]", doc.get("output", {})))
-    numerics = _read_numerics(_Table(source, "[numerics]", doc.get("numerics", {})), tank)
+    output = _read_output(_Table(source, "[output]", doc.get("output", {}), ("dt", "steady_cycles", "duration")))
+    numerics = _read_numerics(_Table(source, "[numerics]", doc.get("numerics", {}), NUMERICS_KEYS), tank)
     scene = Scene(name=name, description=description, tank=tank, piston=piston, probes=probes, waves=waves,
                   obstacle=obstacle, output=output, numerics=numerics, source=source)
     if isinstance(waves, SpectrumWaves):
@@ -507,7 +518,7 @@ def _read_tank(t: _Table) -> Tank:
     if depth >= length:
         t.fail("depth", f"must be smaller than the tank's length {length:g} m, got {depth:g}")
     tank = Tank(length=length, depth=depth, far_wall_reflections=t.boolean("far_wall_reflections", False))
-    t.done("length, depth, far_wall_reflections")
+    t.done()
     return tank
 
 
@@ -515,7 +526,7 @@ def _read_piston(t: _Table) -> Piston:
     piston = Piston(stroke_limit=t.number("stroke_limit", gt=0),
                     velocity_limit=t.number("velocity_limit", gt=0),
                     acceleration_limit=t.number("acceleration_limit", gt=0))
-    t.done("stroke_limit, velocity_limit, acceleration_limit")
+    t.done()
     return piston
 
 
@@ -528,7 +539,7 @@ def _read_obstacle(t: _Table, tank: Tank) -> Obstacle:
                          f"{tank.length:g} m tank")
     if height >= tank.depth:
         t.fail("height", f"must be below the water depth {tank.depth:g} m (a submerged box), got {height:g}")
-    t.done("x0, length, height")
+    t.done()
     return Obstacle(x0=x0, length=length, height=height)
 
 
@@ -539,7 +550,7 @@ def _read_probes(source: str, data: Any, tank: Tank, obstacle: Optional[Obstacle
         raise SceneError(f"{source}: [[probes]] needs at least one probe")
     probes = []
     for i, entry in enumerate(data):
-        t = _Table(source, f"[[probes]][{i}]", entry)
+        t = _Table(source, f"[[probes]][{i}]", entry, ("name", "kind", "x", "z"))
         name = t.string("name")
         kind = t.string("kind", choices=KINDS)
         x = t.number("x")
@@ -555,7 +566,7 @@ def _read_probes(source: str, data: Any, tank: Tank, obstacle: Optional[Obstacle
                 t.fail("z", f"must lie in the water [{floor:g}, {tank.depth:g}] m (up from the bottom), got {z:g}")
         elif t.has("z"):
             t.fail("z", "is only for pressure probes (an elevation probe reads the free surface at x)")
-        t.done("name, kind, x, z")
+        t.done()
         try:
             probe = Probe(name=name, kind=kind, x=x, z=z)
         except ValueError as e:
@@ -630,7 +641,7 @@ def _read_output(t: _Table) -> Output:
     out = Output(dt=t.number("dt", DEFAULT_OUTPUT_DT, gt=0, le=1.0),
                  steady_cycles=t.integer("steady_cycles", DEFAULT_STEADY_CYCLES, ge=1),
                  duration=t.number("duration", None, gt=0))
-    t.done("dt, steady_cycles, duration")
+    t.done()
     return out
 
 
@@ -659,7 +670,7 @@ def _read_numerics(t: _Table, tank: Tank) -> Numerics:
         damping_beta=t.number("damping_beta", None, ge=0),
         settle_time=t.number("settle_time", None, ge=0),
     )
-    t.done("dp, coefh, coefsound, cfl, alpha, delta, diffusion, scheme, damping_length, damping_beta, settle_time")
+    t.done()
     return num
 
 
