@@ -49,9 +49,15 @@ class SPHConfig:
     damping_length: float = 0.0
     damping_beta: float = 10.0
     wall_height: Optional[float] = None
+    #: fluid fills 0 < x < fluid_length (default: the whole tank); a shorter
+    #: column makes a dam break with the resting piston as the gate-side wall
+    fluid_length: Optional[float] = None
     boundary_layers: int = 3
     output_dt: float = 0.02
     settle_time: float = 1.0
+    #: velocity relaxation rate (1/s) while settling: sound and sloshing
+    #: transients of the initial lattice die out in a fraction of a second
+    settle_beta: float = 20.0
     gravity: float = 9.81
     rho0: float = 1000.0
     gamma: float = 7.0
@@ -86,8 +92,11 @@ class SPHConfig:
         need(self.boundary_layers >= 1, "boundary_layers", "must be >= 1")
         need(self.output_dt > 0, "output_dt", "must be > 0")
         need(self.settle_time >= 0, "settle_time", "must be >= 0")
+        need(self.settle_beta >= 0, "settle_beta", "must be >= 0")
         need(self.piston_travel > 0, "piston_travel", "must be > 0")
         need(self.sort_every >= 1, "sort_every", "must be >= 1")
+        if self.fluid_length is not None:
+            need(10 * self.dp <= self.fluid_length <= self.length, "fluid_length", "must be in [10 dp, length]")
         if self.wall_height is not None:
             need(self.wall_height >= self.depth, "wall_height", "must be >= depth")
         if self.obstacle is not None:

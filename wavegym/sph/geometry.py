@@ -20,7 +20,7 @@ def build_particles(cfg: SPHConfig, piston_travel: float):
     obstacle.  Returns x, z, kind (int8) arrays, fluid first."""
     dp = cfg.dp
     nl = cfg.boundary_layers
-    nx = int(round(cfg.length / dp))
+    nx = int(round((cfg.fluid_length if cfg.fluid_length is not None else cfg.length) / dp))
     nz = int(round(cfg.depth / dp))
     xs = (np.arange(nx) + 0.5) * dp
     zs = (np.arange(nz) + 0.5) * dp

@@ -332,21 +332,26 @@ class SPHTank(WaveModel):
         else:
             xh = x1 = self._piston_x
             uh = u1 = 0.0
-        damp_x1 = cfg.length
-        damp_x0 = cfg.length - cfg.damping_length if cfg.damping_length > 0 else cfg.length + 1.0
+        if moving:
+            damp_x1 = cfg.length
+            damp_x0 = cfg.length - cfg.damping_length if cfg.damping_length > 0 else cfg.length + 1.0
+            beta = cfg.damping_beta
+        else:
+            # settling: relax every velocity (the sponge at full strength everywhere)
+            damp_x0, damp_x1, beta = self.xmin - 2.0, self.xmin - 1.0, cfg.settle_beta
         if cfg.scheme == "symplectic":
             C.predictor(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az, self.drho,
                         self.x0, self.z0, self.u0, self.w0, self.r0, 0.5 * dt, xh - self._piston_x, uh, cfg.rho0)
             self._interact()
             C.corrector(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az, self.drho,
                         self.x0, self.z0, self.u0, self.w0, self.r0, dt, x1 - xh, u1, cfg.rho0,
-                        damp_x0, damp_x1, cfg.damping_beta)
+                        damp_x0, damp_x1, beta)
         else:
             C.verlet_kick_drift(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az,
                                 self.drho, dt, x1 - self._piston_x, u1, cfg.rho0)
             self._interact()
             C.verlet_kick(self.u, self.w, self.rho, self.kind, self.x, self.ax, self.az, self.drho, dt,
-                          cfg.rho0, damp_x0, damp_x1, cfg.damping_beta)
+                          cfg.rho0, damp_x0, damp_x1, beta)
         self._piston_x = x1
         self._t = t0 + dt
         self._steps += 1
