@@ -203,3 +203,18 @@ def test_env_step_costs_well_under_a_millisecond():
         tank.advance(0.1 * (k + 1))
     per_step = (time.perf_counter() - t0) / n
     assert per_step < 1e-3  # measured ~0.1-0.2 ms for command + advance
+
+
+def test_max_period_removes_a_slow_piston_drift_only():
+    t = np.arange(0.0, 200.0, 0.02)
+    wave = 0.02 * np.sin(2 * np.pi * t / 2.0) * np.clip(t / 10.0, 0.0, 1.0)
+    drift = 0.2 * np.sin(np.pi * t / 100.0) ** 2  # a measured record's slow wander, from rest
+    h = 0.5
+    long_wave = h / math.sqrt(G * h) * 0.1 * 2 * np.pi / 100.0  # its long-wave amplitude, 1.4 mm
+    clean = linear_response(t, wave, X, h)
+    kept = linear_response(t, wave + drift, X, h)
+    cut = linear_response(t, wave + drift, X, h, max_period=10.0)
+    late = t > 80.0
+    assert np.max(np.abs(kept - clean)[late]) == pytest.approx(long_wave, rel=0.05)
+    assert np.max(np.abs(cut - clean)[late]) < 0.02 * long_wave
+    assert steady_amplitude(t, cut, 80.0).amplitude == pytest.approx(theory.biesel_piston(2.0, h) * 0.02, rel=1e-3)

@@ -210,8 +210,11 @@ class LinearTank(WaveModel):
     the Nyquist frequency is at least twice the cut-off 1/min_period), its history
     is convolved with each probe's impulse response, and the probes are recorded
     every ``output_dt``.  The piston is taken to have rested at its t = 0 position
-    before t = 0.  ``min_period`` / ``max_period`` / ``taper`` shape the band kept
-    (see :func:`impulse_response`); ``kernel_info`` reports each probe's filter
+    before t = 0.  The band kept: periods down to ``min_period`` (default 0.4 s;
+    a raised-cosine taper over the top ``taper`` fraction of the band removes
+    shorter ones) and, if ``max_period`` is given, up to it (longer ones, such
+    as a slow drift of a measured record, roll off to zero at 2 max_period);
+    see :func:`impulse_response`.  ``kernel_info`` reports each probe's filter
     length and its truncation diagnostics.  A step of 0.1 s with a few probes
     costs some tens of microseconds.
     """
@@ -226,8 +229,8 @@ class LinearTank(WaveModel):
         motion: Motion | None = None,
         rho: float = 1000.0,
         g: float = G,
-        min_period: float = DEFAULT_MIN_PERIOD,
         max_period: float | None = None,
+        min_period: float = DEFAULT_MIN_PERIOD,
         taper: float = DEFAULT_TAPER,
     ):
         super().__init__(probes, depth, output_dt)
