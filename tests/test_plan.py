@@ -1,0 +1,250 @@
+"""The planner: domain, resolution, duration, tier and cost against hand numbers."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from wavegym import plan as planmod
+from wavegym.errors import SceneError
+from wavegym.plan import build_model, estimate_particles, plan, read_throughput
+from wavegym.scene import load_scene, parse_scene
+
+G = 9.81
+
+
+@pytest.fixture(autouse=True)
+def no_user_benchmark(tmp_path, monkeypatch):
+    """Plans must not depend on this machine's benchmark file."""
+    monkeypatch.setenv("WAVEGYM_CACHE", str(tmp_path / "cache"))
+
+
+def hand_k(T, h):
+    """omega^2 = g k tanh(k h) by bisection (independent of wavegym.theory)."""
+    w2 = (2 * math.pi / T) ** 2
+    lo, hi = 1e-9, 100.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if G * mid * math.tanh(mid * h) < w2:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def hand_cg(T, h):
+    k = hand_k(T, h)
+    return 0.5 * (1 + 2 * k * h / math.sinh(2 * k * h)) * (2 * math.pi / T) / k
+
+
+def hand_biesel_height(T, A, h):
+    kh = hand_k(T, h) * h
+    return 2 * A * 2 * math.sinh(kh) ** 2 / (kh + math.sinh(kh) * math.cosh(kh))
+
+
+KOBE = "kobe_T1.95_A33.0_h0.40"
+
+
+def test_kobe_domain_is_cut_half_a_wavelength_behind_the_probe_and_damped_over_a_wavelength():
+    p = plan(load_scene(KOBE))
+    L = 2 * math.pi / hand_k(1.95, 0.4)  # 3.59 m
+    assert L == pytest.approx(3.59, abs=0.01)
+    assert p.damping_length >= L * (1 - 1e-9)
+    assert p.domain_length == pytest.approx(24.6 + 0.5 * L + p.damping_length, rel=1e-9)
+    assert p.domain_length < 0.55 * 60.0  # instead of all 60 m
+    cfg = p.sph_config
+    assert cfg.length == p.domain_length and cfg.damping_length == p.damping_length
+    assert cfg.length - cfg.damping_length == pytest.approx(24.6 + 0.5 * L)
+
+
+def test_far_wall_reflections_keep_the_whole_tank_without_damping(tmp_path):
+    text = load_scene_text(KOBE).replace("depth = 0.4", "depth = 0.4\nfar_wall_reflections = true")
+    p = plan(parse_scene(text))
+    assert (p.domain_length, p.damping_length) == (60.0, 0.0)
+
+
+def test_short_tank_extends_the_domain_with_an_absorbing_zone():
+    # probe at 2.75 m in a 3 m tank: no room for a wavelength of damping inside it
+    text = load_scene_text("training").replace("length = 8.0", "length = 3.0")
+    p = plan(parse_scene(text))
+    L = 2 * math.pi / hand_k(1.0, 0.3)
+    assert p.domain_length == pytest.approx(2.75 + 0.5 * L + L)
+    assert any("shorter than" in w for w in p.warnings)
+
+
+def test_obstacle_end_not_the_probe_sets_the_cut():
+    p = plan(load_scene("kobe_obstacle_T1.15_A50.5_h0.60"))
+    L = 2 * math.pi / hand_k(1.15, 0.6)
+    assert p.domain_length == pytest.approx(24.85 + 0.5 * L + L)
+
+
+def test_dp_from_the_wave_height_rule():
+    p = plan(load_scene(KOBE))
+    H = hand_biesel_height(1.95, 0.033, 0.4)  # 46.0 mm
+    assert p.wave_height == pytest.approx(H, rel=1e-6)
+    # the coarsest tidy dp with H/dp >= 10: 4.5 mm
+    assert H / p.dp >= planmod.WAVE_HEIGHT_PER_DP
+    assert p.dp >= 0.9 * H / planmod.WAVE_HEIGHT_PER_DP
+    assert p.dp == pytest.approx(0.0045)
+
+
+def test_dp_from_the_depth_rule_when_there_is_no_wave():
+    p = plan(load_scene("still_water"))
+    assert p.dp == pytest.approx(0.4 / planmod.DEPTH_PER_DP)  # 2 cm
+    assert (p.domain_length, p.damping_length) == (2.0, 0.0)
+
+
+def test_obstacle_gap_can_set_dp():
+    # a 0.55 m box in 0.6 m of water leaves 5 cm over it: 10 particles there need dp = 5 mm
+    text = load_scene_text("kobe_obstacle_T1.15_A50.5_h0.60").replace("height = 0.4", "height = 0.55")
+    p = plan(parse_scene(text))
+    assert p.dp == pytest.approx(0.005)
+
+
+def test_explicit_dp_wins_but_a_coarse_one_is_warned_about():
+    scene = load_scene(KOBE)
+    coarse = plan(scene, dp=0.01)
+    assert coarse.dp == 0.01
+    assert any("coarser than the accuracy target" in w for w in coarse.warnings)
+    fine = plan(scene, dp=0.003)
+    assert fine.dp == 0.003 and not any("coarser" in w for w in fine.warnings)
+    with pytest.raises(SceneError, match="coarser than depth/10"):
+        plan(scene, dp=0.05)
+    # the scene's own [numerics].dp counts as explicit
+    training = plan(load_scene("training"))
+    assert training.dp == 0.02 and any("coarser" in w for w in training.warnings)
+
+
+def test_duration_is_ramp_plus_front_arrival_plus_steady_cycles():
+    p = plan(load_scene(KOBE))
+    T = 1.95
+    hand = 3 * T + 24.6 / hand_cg(T, 0.4) + 10 * T  # 5.85 + 15.4 + 19.5 = 40.7 s
+    assert hand == pytest.approx(40.7, abs=0.1)
+    assert hand <= p.duration <= hand + 0.02 + 1e-9  # rounded up to a whole output sample
+    assert p.settle_time == p.sph_config.settle_time == 1.0  # reported on its own, not in duration
+    (eta_window,) = [w for w in p.steady_windows if w.probe == "eta"]
+    assert eta_window.t_start == pytest.approx(3 * T + 24.6 / hand_cg(T, 0.4) + 2 * T)
+    assert eta_window.t_end == p.duration
+
+
+def test_duration_override_and_still_water_duration():
+    assert plan(load_scene(KOBE), duration=12.5).duration == 12.5
+    assert plan(load_scene("still_water")).duration == 2.0
+
+
+def test_auto_picks_linear_for_a_gentle_deep_case():
+    p = plan(load_scene("kobe_T1.95_A16.5_h1.10"), model="auto")  # H/L = 0.008, Ursell 0.84
+    assert p.tier == "linear"
+    assert p.steepness < planmod.LINEAR_STEEPNESS_MAX and p.ursell < planmod.LINEAR_URSELL_MAX
+    assert p.particles == 0 and p.sph_config is None and p.dp is None
+    assert p.est_seconds < 1.0
+
+
+@pytest.mark.parametrize("name, why", [
+    ("kobe_obstacle_T1.15_A50.5_h0.60", "obstacle"),
+    ("kobe_T1.15_A50.5_h0.40", "steepness"),  # H/L = 0.072
+    ("kobe_T1.95_A50.5_h0.40", "Ursell"),  # H/L = 0.0196 but Ursell 14
+])
+def test_auto_picks_sph_for_obstacles_steep_and_shallow_waves(name, why):
+    p = plan(load_scene(name), model="auto")
+    assert p.tier == "sph"
+    assert any(why in r for r in p.reasons)
+
+
+def test_breaking_wave_is_flagged_and_goes_to_sph():
+    # A = 0.12 m at T = 1.15 s in 0.4 m: H = 0.31 m, H/L = 0.17 > 0.142 tanh(kh)
+    text = load_scene_text("kobe_T1.15_A50.5_h0.40").replace("amplitude = 0.0505", "amplitude = 0.12")
+    text = text.replace("velocity_limit = 0.6", "velocity_limit = 1.0").replace("acceleration_limit = 3.0",
+                                                                               "acceleration_limit = 5.0")
+    p = plan(parse_scene(text), model="auto")
+    assert p.tier == "sph" and any("breaking" in r for r in p.reasons)
+    forced = plan(parse_scene(text), model="linear")
+    assert forced.tier == "linear" and any("breaking" in w for w in forced.warnings)
+
+
+def test_cost_is_particles_times_steps_over_throughput():
+    p = plan(load_scene(KOBE))
+    cfg = p.sph_config
+    dt = cfg.cfl * cfg.coefh * math.sqrt(2) * cfg.dp / (cfg.coefsound * math.sqrt(G * 0.4))
+    assert p.dt == pytest.approx(dt)
+    assert p.est_steps == math.ceil((p.duration + p.settle_time) / dt)
+    assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT
+    assert p.est_seconds == pytest.approx(p.particles * p.est_steps / p.throughput)
+    fluid = (p.domain_length / p.dp) * (0.4 / p.dp)
+    assert fluid < p.particles < 1.05 * fluid  # boundary layers add a few percent
+    # days on the CPU: the warning points at the GPU
+    assert p.est_seconds > 3600
+    assert any("GPU" in w and "CPU" in w for w in p.warnings)
+
+
+def test_particle_estimate_matches_the_tanks_layout():
+    geometry = pytest.importorskip("wavegym.sph.geometry")
+    for name in ("tiny", "training", "still_water"):
+        p = plan(load_scene(name))
+        x, _, _ = geometry.build_particles(p.sph_config, getattr(p.sph_config, "piston_travel", 0.0))
+        assert p.particles == pytest.approx(len(x), rel=0.02), name
+    p = plan(load_scene("kobe_obstacle_T1.15_A50.5_h0.60"), dp=0.02)
+    x, _, _ = geometry.build_particles(p.sph_config, getattr(p.sph_config, "piston_travel", 0.0))
+    assert p.particles == pytest.approx(len(x), rel=0.02)
+
+
+def test_throughput_from_the_benchmark_file_and_a_corrupt_one_ignored(tmp_path, monkeypatch):
+    cache = tmp_path / "bench"
+    monkeypatch.setenv("WAVEGYM_CACHE", str(cache))
+    cache.mkdir()
+    (cache / "throughput.json").write_text(json.dumps({"particle_steps_per_s": 2.5e6, "backend": "cpu"}))
+    p = plan(load_scene("tiny"))
+    assert p.throughput == 2.5e6 and "benchmark" in p.throughput_source
+    assert p.est_seconds == pytest.approx(p.particles * p.est_steps / 2.5e6)
+    (cache / "throughput.json").write_text("{not json")
+    p = plan(load_scene("tiny"))
+    assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT
+    assert any("ignored the benchmark file" in w for w in p.warnings)
+    (cache / "throughput.json").write_text(json.dumps({"particle_steps_per_s": -3}))
+    assert read_throughput("cpu")[0] == planmod.DEFAULT_CPU_THROUGHPUT
+    (cache / "throughput.json").write_text(json.dumps({"backends": {"cuda": {"particle_steps_per_s": 4e8}}}))
+    assert read_throughput("cuda")[0] == 4e8
+    assert read_throughput("cpu")[0] == planmod.DEFAULT_CPU_THROUGHPUT
+
+
+def test_plan_json_has_the_interface_keys():
+    d = json.loads(json.dumps(plan(load_scene("tiny")).to_dict()))
+    for key in ("tier", "dp", "domain_length", "damping_length", "duration", "particles", "est_seconds",
+                "est_steps", "settle_time", "throughput", "reasons", "warnings", "sph_config"):
+        assert key in d
+    assert d["sph_config"]["length"] == d["domain_length"]
+
+
+def test_describe_says_what_and_why():
+    text = plan(load_scene(KOBE)).describe()
+    for needle in ("sph tier", "dp = 4.5 mm", "H/dp >= 10", "damping zone", "front at the farthest probe", "cost"):
+        assert needle in text
+
+
+def test_bad_arguments():
+    scene = load_scene("tiny")
+    with pytest.raises(SceneError, match="model must be one of"):
+        plan(scene, model="cfd")
+    with pytest.raises(SceneError, match="duration must be a positive"):
+        plan(scene, duration=-1)
+
+
+def test_build_model_makes_the_planned_linear_tank():
+    pytest.importorskip("wavegym.models.linear")
+    scene = load_scene("kobe_T1.95_A16.5_h1.10")
+    p = plan(scene, model="linear")
+    m = build_model(p, scene)
+    assert m.tier == "linear" and [q.name for q in m.probes] == ["eta", "p_bottom"]
+    assert m.output_dt == scene.output.dt and m.depth == 1.1
+
+
+def test_estimate_particles_hand_count():
+    # 1 m x 0.1 m at 1 cm: 1000 fluid; bottom 3 x ceil((1 + 0 + 0.06) / 0.01) = 318; walls 2 x 3 x 20 = 120
+    assert estimate_particles(1.0, 0.1, 0.01, top=0.2, layers=3) == 1000 + 318 + 120
+
+
+def load_scene_text(name: str) -> str:
+    from wavegym.scene import shipped_scene_dir
+
+    return (shipped_scene_dir() / f"{name}.toml").read_text()
