@@ -190,12 +190,15 @@ def zero_crossing_waves(t, eta, kind: str = "up", level: float | None = None) ->
     n = max(tc.size - 1, 0)
     crest = np.empty(n)
     trough = np.empty(n)
+    # samples strictly between consecutive crossings (there is at least one: the sign changed)
+    first = np.searchsorted(t, tc, side="right")
+    last = np.searchsorted(t, tc, side="left")
     for j in range(n):
-        inside = np.flatnonzero((t > tc[j]) & (t < tc[j + 1]))
-        i_max = inside[np.argmax(s[inside])]
-        i_min = inside[np.argmin(s[inside])]
-        crest[j] = max(_vertex(t, s, int(i_max)), 0.0)
-        trough[j] = max(-_vertex(t, s, int(i_min)), 0.0)
+        i0, i1 = int(first[j]), int(last[j + 1])
+        i_max = i0 + int(np.argmax(s[i0:i1]))
+        i_min = i0 + int(np.argmin(s[i0:i1]))
+        crest[j] = max(_vertex(t, s, i_max), 0.0)
+        trough[j] = max(-_vertex(t, s, i_min), 0.0)
     return WaveSet(
         kind=kind,
         level=lev,

@@ -101,8 +101,8 @@ def group_velocity_ratio_kh(kh):
     kh (sinh overflows; n -> 1/2) nor small kh (n -> 1) needs a special case.
     """
     kh = np.asarray(kh, dtype=float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(kh > 0, 4 * kh * np.exp(-2 * kh) / -np.expm1(-4 * np.where(kh > 0, kh, 1.0)), 1.0)
+    safe = np.where(kh > 0, kh, 1.0)  # kh = 0 is the limit 2kh/sinh 2kh = 1
+    ratio = np.where(kh > 0, 4 * safe * np.exp(-2 * safe) / -np.expm1(-4 * safe), 1.0)
     return _out(0.5 * (1.0 + ratio))
 
 

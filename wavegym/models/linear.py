@@ -120,7 +120,8 @@ def impulse_response(
     four response durations long, then truncated after one duration with a short
     half-Hann fade.  Returns (h, diagnostics): the fraction of the response's
     energy dropped at negative times ("acausal") and after the truncation
-    ("truncated"), both normally well below 1e-6.
+    ("truncated"): about 1e-8 or less a few depths from the piston, up to ~1e-6
+    with a ``max_period`` low cut (whose roll-off rings for a few max_periods).
     """
     f_cut = _effective_cutoff(dt, min_period)
     duration = response_duration(x, depth, f_cut, max_period, g)
@@ -215,8 +216,8 @@ class LinearTank(WaveModel):
     shorter ones) and, if ``max_period`` is given, up to it (longer ones, such
     as a slow drift of a measured record, roll off to zero at 2 max_period);
     see :func:`impulse_response`.  ``kernel_info`` reports each probe's filter
-    length and its truncation diagnostics.  A step of 0.1 s with a few probes
-    costs some tens of microseconds.
+    length and its truncation diagnostics.  An environment step of 0.1 s with a
+    few probes costs about 0.1 ms.
     """
 
     tier = "linear"
