@@ -108,8 +108,7 @@ def throughput_file() -> Path:
     return default_cache_dir() / "throughput.json"
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="wavegym bench", description=__doc__.split("\n\n")[0])
+def configure(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--json", action="store_true", help="print a JSON list, one object per case")
     ap.add_argument("--steps", type=int, default=100, help="time steps per timed repeat (default 100)")
     ap.add_argument("--repeat", type=int, default=5, help="timed repeats per case; the median is reported")
@@ -118,9 +117,11 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON list to this file")
     ap.add_argument("--no-record", action="store_true",
                     help="do not store the piston-tank figure for the planner's cost estimates")
-    args = ap.parse_args(argv)
+
+
+def run(args: argparse.Namespace) -> int:
     if args.steps < 1 or args.repeat < 1:
-        ap.error("--steps and --repeat must be >= 1")
+        raise SystemExit("wavegym bench: --steps and --repeat must be >= 1")
     results = []
     for name, fields, moving in _cases(args.quick):
         r = run_case(name, fields, moving, args.steps, args.repeat, backend=args.backend)
@@ -147,6 +148,12 @@ def main(argv=None):
             except OSError:
                 pass
     return 0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="wavegym bench", description=__doc__.split("\n\n")[0])
+    configure(ap)
+    return run(ap.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -375,6 +375,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "plan": Subcommand("show the model the planner would choose, and its cost", _configure_plan, _cmd_plan,
                        "Tier, particle spacing, domain, damping zone, duration and estimated run time, with reasons."),
     "scenes": Subcommand("list the shipped scenes", _configure_scenes, _cmd_scenes),
+    "bench": Subcommand("measure the SPH solver's throughput (particle-steps per second)",
+                        "wavegym.bench:configure", "wavegym.bench:run",
+                        "Times the reference piston tank (6 m x 0.4 m, dp 1 cm) and still-water tanks at several "
+                        "particle counts; prints particle-steps/s (median of --repeat runs), thread count and "
+                        "bytes per particle, and stores the piston-tank figure for the planner's cost estimates."),
 }
 
 
