@@ -108,12 +108,18 @@ def interact(x, z, u, w, rho, p_rho, csound, inv_rho, kind, cell_start, xmin, zm
     Boundary particles (kind != 0) get only continuity from fluid neighbours
     (dynamic boundary condition); fluid particles feel everything.  Density
     diffusion acts between fluid particles only.
+
+    The candidate loops are branch-free (out-of-support pairs get F = 0, the
+    self pair contributes exactly zero, boundary neighbours are masked with a
+    0/1 factor) over contiguous index ranges, so LLVM vectorises them.
     """
     n = x.shape[0]
     h_inv = 1.0 / h
-    r_max2 = 4.0 * h * h
     eta2 = 0.01 * h * h
-    dcoef = 2.0 * delta * h * c0
+    r_max2 = 4.0 * h * h
+    dif = 2.0 * delta * h * c0 if diffusion != 0 else 0.0
+    # Fourtakas: subtract the hydrostatic density difference rho0 g (z_b - z_a) / c0^2
+    hyd = rho0 * g / (c0 * c0) if diffusion == 2 else 0.0
     for a in prange(n):
         xa = x[a]
         za = z[a]
@@ -123,7 +129,6 @@ def interact(x, z, u, w, rho, p_rho, csound, inv_rho, kind, cell_start, xmin, zm
         pra = p_rho[a]
         ia = inv_rho[a]
         ca = csound[a]
-        fluid_a = kind[a] == FLUID
         sax = 0.0
         saz = 0.0
         sdr = 0.0
@@ -134,46 +139,43 @@ def interact(x, z, u, w, rho, p_rho, csound, inv_rho, kind, cell_start, xmin, zm
         cz = min(max(cz, 0), ncz - 1)
         z_lo = max(cz - reach, 0)
         z_hi = min(cz + reach, ncz - 1)
+        fluid_a = kind[a] == FLUID
         for ccx in range(max(cx - reach, 0), min(cx + reach + 1, ncx)):
             base = ccx * ncz
             b0 = cell_start[base + z_lo]
             b1 = cell_start[base + z_hi + 1]
-            for b in range(b0, b1):
-                dx = xa - x[b]
-                dz = za - z[b]
-                r2 = dx * dx + dz * dz
-                if r2 >= r_max2 or b == a:
-                    continue
-                fluid_b = kind[b] == FLUID
-                if not fluid_a:
-                    if fluid_b:
-                        r = np.sqrt(r2)
-                        F = grad_factor(r, h_inv, alpha_d)
-                        sdr += mass * ((ua - u[b]) * dx + (wa - w[b]) * dz) * F
-                    continue
-                r = np.sqrt(r2)
-                F = grad_factor(r, h_inv, alpha_d)
-                dot_ur = (ua - u[b]) * dx + (wa - w[b]) * dz
-                rb = rho[b]
-                # continuity: m_b u_ab . grad W
-                sdr += mass * dot_ur * F
-                if diffusion != 0 and fluid_b:
-                    ddr = ra - rb
-                    if diffusion == 2:
-                        ddr -= hydro_drho(za, z[b], rho0, g, c0)
-                    # 2 delta h c0 (rho_a - rho_b) (r_ab . grad W)/r^2 V_b, with r_ab.gradW / r^2 = F
-                    sdr += dcoef * ddr * F * mass * inv_rho[b]
-                ib = inv_rho[b]
-                # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho
-                pterm = pra * ib + p_rho[b] * ia
-                if dot_ur < 0.0:
-                    mu = h * dot_ur / (r2 + eta2)
-                    pterm -= alpha * (ca + csound[b]) * mu / (ra + rb)
-                    if -mu > vmax:
-                        vmax = -mu
-                coef = -mass * pterm * F
-                sax += coef * dx
-                saz += coef * dz
+            if fluid_a:
+                for b in range(b0, b1):
+                    dx = xa - x[b]
+                    dz = za - z[b]
+                    r2 = dx * dx + dz * dz
+                    if r2 >= r_max2:
+                        continue
+                    F = grad_factor(np.sqrt(r2), h_inv, alpha_d)
+                    dot_ur = (ua - u[b]) * dx + (wa - w[b]) * dz
+                    rb = rho[b]
+                    ib = inv_rho[b]
+                    fb = 1.0 if kind[b] == FLUID else 0.0
+                    # continuity m_b u_ab.gradW, plus 2 delta h c0 (rho_a - rho_b - hydrostatic) F V_b
+                    sdr += mass * F * (dot_ur + dif * fb * (ra - rb - hyd * (z[b] - za)) * ib)
+                    # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho, plus Pi_ab
+                    pterm = pra * ib + p_rho[b] * ia
+                    if dot_ur < 0.0:
+                        mu = h * dot_ur / (r2 + eta2)
+                        pterm -= alpha * (ca + csound[b]) * mu / (ra + rb)
+                        vmax = max(vmax, -mu)
+                    coef = -mass * F * pterm
+                    sax += coef * dx
+                    saz += coef * dz
+            else:
+                for b in range(b0, b1):
+                    dx = xa - x[b]
+                    dz = za - z[b]
+                    r2 = dx * dx + dz * dz
+                    if r2 >= r_max2 or kind[b] != FLUID:
+                        continue
+                    F = grad_factor(np.sqrt(r2), h_inv, alpha_d)
+                    sdr += mass * F * ((ua - u[b]) * dx + (wa - w[b]) * dz)
         drho[a] = sdr
         if fluid_a:
             ax[a] = sax

@@ -20,21 +20,26 @@ def wendland_w(r, h_inv, alpha_d):
 
 def wendland_grad_factor(r, h_inv, alpha_d):
     """F with grad_a W_ab = F * r_ab: dW/dr / r = -5 aD (1 - q/2)^3 / h^2 (F <= 0)."""
-    q = r * h_inv
-    if q >= 2.0:
-        return 0.0
-    t = 1.0 - 0.5 * q
+    # branch-free (t clamped at the support's edge) so pair loops vectorise
+    t = max(1.0 - 0.5 * r * h_inv, 0.0)
     return -5.0 * alpha_d * t * t * t * h_inv * h_inv
 
 
 def tait_pressure(rho, rho0, B, gamma):
     """Tait equation of state, Eq. (4): P = B ((rho/rho0)^gamma - 1)."""
-    return B * ((rho / rho0) ** gamma - 1.0)
+    s = rho / rho0
+    if gamma == 7.0:  # the usual exponent: multiplications instead of pow()
+        s2 = s * s
+        return B * (s2 * s2 * s2 * s - 1.0)
+    return B * (s ** gamma - 1.0)
 
 
 def sound_speed(rho, rho0, c0, gamma):
     """c = c0 (rho/rho0)^((gamma - 1)/2), the sound speed consistent with Tait."""
-    return c0 * (rho / rho0) ** (0.5 * (gamma - 1.0))
+    s = rho / rho0
+    if gamma == 7.0:
+        return c0 * s * s * s
+    return c0 * s ** (0.5 * (gamma - 1.0))
 
 
 def monaghan_viscosity(dot_ur, r2, h, eta2, c_mean, rho_mean, alpha):
