@@ -380,6 +380,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
                         "Times the reference piston tank (6 m x 0.4 m, dp 1 cm) and still-water tanks at several "
                         "particle counts; prints particle-steps/s (median of --repeat runs), thread count and "
                         "bytes per particle, and stores the piston-tank figure for the planner's cost estimates."),
+    "validate": Subcommand("validation against the Kobe experiment: table5, convergence, hydrostatic, charts",
+                           "wavegym.validation.cli:configure", "wavegym.validation.cli:run",
+                           "Runs the reference paper's Table 5 cases per tier and dp (cached, resumable, in "
+                           "parallel), the convergence and decay study, the hydrostatic check, and draws the "
+                           "error-vs-cost and throughput charts."),
 }
 
 

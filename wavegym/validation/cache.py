@@ -1,0 +1,103 @@
+"""A resumable per-case JSON cache: one file per case, keyed by the case's
+parameters and the version of the code that produces its numbers.
+
+A cache file is trusted only if it parses, is an object, carries the key it is
+filed under and a ``result``; anything else (a half-written file, another
+code version, hand edits that broke it) is reported as stale and the case is
+run again.  Files are written atomically (temporary file, then rename), so an
+interrupted sweep leaves either the old file or the new one.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from pathlib import Path
+from typing import Iterable, Optional
+
+from .. import __version__
+
+#: bump when the layout of a cached result, or how the runner derives it from a run, changes
+CACHE_FORMAT = 1
+
+_PKG = Path(__file__).resolve().parent.parent
+
+#: source files whose change changes a tier's numbers (relative to the package)
+_COMMON = ("theory.py", "motion.py", "analysis.py", "plan.py", "scene.py", "probes.py", "outputs.py")
+TIER_SOURCES = {
+    "linear": _COMMON + ("models/linear.py",),
+    "sph": _COMMON + ("sph/kernels.py", "sph/cpu.py", "sph/geometry.py", "sph/config.py", "sph/tank.py"),
+}
+
+
+def code_version(tier: str, files: Optional[Iterable[str]] = None) -> str:
+    """Hash of the package version and the sources that produce a ``tier``'s results."""
+    h = hashlib.sha256(f"wavegym {__version__} cache {CACHE_FORMAT}".encode())
+    for rel in (files if files is not None else TIER_SOURCES[tier]):
+        p = _PKG / rel
+        h.update(rel.encode())
+        h.update(p.read_bytes() if p.is_file() else b"<missing>")
+    return h.hexdigest()[:16]
+
+
+def cache_key(params: dict, version: str) -> str:
+    """Key of a case: its parameters (JSON, sorted keys) and the code version."""
+    blob = json.dumps({"params": params, "code": version}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _finite_json(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {str(k): _finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_json(v) for v in obj]
+    return obj
+
+
+class CaseCache:
+    """``folder/<key>.json`` per case."""
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+
+    def path(self, key: str) -> Path:
+        return self.folder / f"{key}.json"
+
+    def load(self, key: str) -> tuple[Optional[dict], Optional[str]]:
+        """(the cached result, None) or (None, why it was not used; None if there was no file)."""
+        p = self.path(key)
+        if not p.exists():
+            return None, None
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            return None, f"{p.name}: unreadable ({e.__class__.__name__}: {e}); running the case again"
+        if not isinstance(data, dict) or data.get("key") != key or data.get("format") != CACHE_FORMAT \
+                or not isinstance(data.get("result"), dict):
+            return None, f"{p.name}: not a cache entry of this key and format; running the case again"
+        return data["result"], None
+
+    def store(self, key: str, result: dict, params: dict) -> Path:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        p = self.path(key)
+        tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
+        data = {"format": CACHE_FORMAT, "key": key, "params": params, "result": result}
+        tmp.write_text(json.dumps(_finite_json(data), indent=1, sort_keys=True, allow_nan=False) + "\n",
+                       encoding="utf-8")
+        os.replace(tmp, p)
+        return p
+
+    def entries(self) -> list[dict]:
+        """Every readable entry (for reports); stale ones included - check ``code_version``."""
+        out = []
+        for p in sorted(self.folder.glob("*.json")):
+            try:
+                data = json.loads(p.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            if isinstance(data, dict) and isinstance(data.get("result"), dict):
+                out.append(data["result"])
+        return out

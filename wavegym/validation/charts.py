@@ -1,0 +1,96 @@
+"""The speed-accuracy chart and the throughput chart (matplotlib, Agg)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from .cache import CaseCache
+from .table5 import PAPER_SPH_GPU_HOURS, PAPER_SPH_MAX_ERROR, PAPER_SPH_MEAN_ERROR, summarise
+
+
+def load_results(outs) -> list[dict]:
+    """Every cached Table 5 result under the given output folder(s) (``<out>/cache/*.json``)."""
+    if isinstance(outs, (str, Path)):
+        outs = [outs]
+    results = []
+    seen = set()
+    for out in outs:
+        for r in CaseCache(Path(out) / "cache").entries():
+            if r.get("key") in seen:
+                continue
+            seen.add(r.get("key"))
+            results.append(r)
+    return results
+
+
+def table5_results(results: Sequence[dict]) -> list[dict]:
+    """The results that have a Table 5 comparison (the gauge at 24.6 m was recorded)."""
+    return [r for r in results if r.get("exp_amplitude") is not None and not r.get("spec", {}).get("only_gauges")]
+
+
+def error_vs_cost(path, results: Sequence[dict]) -> Path:
+    """Mean |error| vs the experiment (y) against CPU-seconds per case (x, log), one point per
+    tier x resolution, with the range (min-max) over its cases, and the paper's DualSPHysics point."""
+    from ..outputs import _pyplot
+
+    plt = _pyplot()
+    rs = table5_results(results)
+    groups = [g for g in summarise(rs) if g["mean_abs_error_pct"] is not None]
+    fig, ax = plt.subplots(figsize=(7.2, 4.6))
+    for g in groups:
+        members = [r for r in rs if (r["tier"], r["dp"]) == (g["tier"], g["dp"]) and r.get("error_pct") is not None]
+        errs = [abs(r["error_pct"]) for r in members]
+        x = g["mean_cpu_seconds"]
+        marker = "s" if g["tier"] == "linear" else "o"
+        ax.errorbar([x], [g["mean_abs_error_pct"]], yerr=[[g["mean_abs_error_pct"] - min(errs)],
+                                                          [max(errs) - g["mean_abs_error_pct"]]],
+                    fmt=marker, capsize=3, ms=7,
+                    label=f"{g['group']} ({g['with_amplitude']} case{'s' if g['with_amplitude'] != 1 else ''})")
+    gpu_s = PAPER_SPH_GPU_HOURS * 3600.0
+    ax.errorbar([gpu_s], [PAPER_SPH_MEAN_ERROR], yerr=[[0], [PAPER_SPH_MAX_ERROR - PAPER_SPH_MEAN_ERROR]], fmt="*",
+                ms=12, color="k", capsize=3, label=f"paper: DualSPHysics dp 3 mm, {PAPER_SPH_GPU_HOURS:g} GPU-h/case "
+                                                   "(GPU-seconds, 18 cases)")
+    ax.set_xscale("log")
+    ax.set_xlabel("cost per case (CPU-seconds; the paper's point in GPU-seconds)")
+    ax.set_ylabel("|error| vs experiment at 24.6 m (%)\nmean, bars: min-max over cases")
+    ax.set_title("Kobe Table 5: accuracy against cost")
+    ax.grid(alpha=0.3, which="both")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def throughput_chart(path, rows: Sequence[dict]) -> Path:
+    """Particle-steps/s against particle count, one series per backend x threads (benchmark JSON rows)."""
+    from ..outputs import _pyplot
+
+    plt = _pyplot()
+    series: dict = {}
+    for r in rows:
+        key = f"{r.get('backend', 'cpu')}, {r.get('threads', '?')} thread{'s' if r.get('threads') != 1 else ''}"
+        series.setdefault(key, []).append(r)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for key, rs in sorted(series.items()):
+        rs = sorted(rs, key=lambda r: r["particles"])
+        ax.plot([r["particles"] for r in rs], [r["particle_steps_per_s"] for r in rs], "o-", label=key)
+        for r in rs:
+            ax.annotate(r["case"].replace("_", " "), (r["particles"], r["particle_steps_per_s"]), fontsize=6,
+                        xytext=(3, 3), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("particles")
+    ax.set_ylabel("particle-steps per second")
+    ax.set_title("SPH solver throughput (wavegym bench)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

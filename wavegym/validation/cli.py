@@ -1,0 +1,212 @@
+"""``wavegym validate ...``: Table 5, convergence and decay, the hydrostatic check, charts.
+
+Hooked into :mod:`wavegym.cli` as one subcommand whose arguments are added by
+:func:`configure` and which runs :func:`run`.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+DEFAULT_OUT = Path("runs") / "validation"
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        vals = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if not vals or any(not (v > 0) for v in vals):
+        raise argparse.ArgumentTypeError(f"expected positive numbers, got {text!r}")
+    return vals
+
+
+def _command_line() -> str:
+    return "wavegym " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv and sys.argv[0].endswith("wavegym") \
+        else "wavegym validate ..."
+
+
+def _sweep_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--engine", choices=("process", "serial", "dask"), default="process",
+                   help="how cases run: a local process pool (default), one after another in this process, "
+                        "or Dask distributed (pip install 'wavegym[sweep]')")
+    p.add_argument("--workers", type=int, default=None, help="parallel cases (default: the CPU count)")
+    p.add_argument("--address", default=None,
+                   help="Dask scheduler address (with --engine dask; default: a local cluster)")
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="validate_command", metavar="WHAT")
+    t5 = sub.add_parser("table5", help="the reference paper's 18 regular-wave cases vs the experiment",
+                        description="Run Table 5's cases through the planner for each tier and dp, cache each "
+                                    "case's result (JSON, keyed by the case and the code version), and write "
+                                    "table5.csv and table5.md to --out.")
+    t5.add_argument("--model", default="linear",
+                    help="comma-separated tiers: linear, sph or auto (default linear)")
+    t5.add_argument("--dp", type=_floats, default=None, metavar="M[,M...]",
+                    help="particle spacings for the SPH tier (default: the planner's)")
+    t5.add_argument("--cases", nargs="*", default=None,
+                    help="scene names or 1-based Table 5 row numbers (default all 18)")
+    t5.add_argument("--gauges", type=_floats, default=None, metavar="X[,X...]",
+                    help="extra elevation gauges at these x (m) for the decay along the tank")
+    t5.add_argument("--only-gauges", action="store_true",
+                    help="keep only the --gauges (drop the scene's probes at 24.6 m): a shorter tank for the decay study")
+    t5.add_argument("--steady-cycles", type=int, default=None,
+                    help="steady wave cycles to record after the front (default: the scene's)")
+    t5.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    _sweep_args(t5)
+
+    cv = sub.add_parser("convergence", help="amplitude, mean level and decay per wavelength against dp",
+                        description="From cached table5 runs with --gauges: steady amplitude and mean level at "
+                                    "every gauge per dp, decay per wavelength fitted along the tank; writes "
+                                    "convergence.csv, convergence.md and a figure.")
+    cv.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the table5 output folder to read")
+    cv.add_argument("--figure", type=Path, default=None, help="PNG of amplitude along the tank per dp")
+
+    hs = sub.add_parser("hydrostatic", help="bottom pressure of a still tank against rho g h",
+                        description="A still tank of --depth, settled then run for --duration; the bottom "
+                                    "sensor's mean over the last half against rho g h.")
+    hs.add_argument("--depth", type=float, default=1.1)
+    hs.add_argument("--dp", type=_floats, default=[0.055], metavar="M[,M...]")
+    hs.add_argument("--length", type=float, default=2.0)
+    hs.add_argument("--duration", type=float, default=2.0)
+    hs.add_argument("--out", type=Path, default=DEFAULT_OUT)
+
+    rp = sub.add_parser("report", help="table5.csv/table5.md from every cached case under --out",
+                        description="Rebuilds the Table 5 tables from all cached case results (each row names its "
+                                    "code version), without running anything.")
+    rp.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder whose cache/ to read")
+
+    ch = sub.add_parser("chart", help="the error-vs-cost chart from table5 results",
+                        description="Mean |error| against the experiment per tier x resolution vs CPU-seconds per "
+                                    "case (log x), with the paper's DualSPHysics point.")
+    ch.add_argument("--out", type=Path, default=DEFAULT_OUT, help="table5 output folder(s) to read",
+                    nargs="+")
+    ch.add_argument("--figure", type=Path, required=True, help="PNG to write")
+
+    bc = sub.add_parser("bench-chart", help="particle-steps/s against particle count from `wavegym bench --json`",
+                        description="Reads one or more JSON files written by the benchmark's --json/--out.")
+    bc.add_argument("bench_json", nargs="+", type=Path)
+    bc.add_argument("--figure", type=Path, required=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    what = getattr(args, "validate_command", None)
+    if what is None:
+        print("wavegym validate: choose one of table5, report, convergence, hydrostatic, chart, bench-chart "
+              "(wavegym validate -h)", file=sys.stderr)
+        return 2
+    return {"table5": _table5, "report": _report, "convergence": _convergence, "hydrostatic": _hydrostatic, "chart": _chart,
+            "bench-chart": _bench_chart}[what](args)
+
+
+def _log(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def _table5(args) -> int:
+    from ..errors import SceneError
+    from . import table5 as T
+    from .sweep import run_sweep
+
+    models = [m.strip() for m in args.model.split(",") if m.strip()]
+    for m in models:
+        if m not in ("linear", "sph", "auto"):
+            raise SceneError(f"--model: expected linear, sph or auto, got {m!r}")
+    try:
+        scenes = T.resolve_cases(args.cases)
+    except ValueError as e:
+        raise SceneError(f"--cases: {e}") from None
+    specs = []
+    for m in models:
+        dps = [None] if m == "linear" or not args.dp else args.dp
+        for dp in dps:
+            for s in scenes:
+                specs.append(T.CaseSpec(scene=s, model=m, dp=dp, gauges=tuple(args.gauges or ()),
+                                        steady_cycles=args.steady_cycles,
+                                        only_gauges=bool(args.only_gauges and args.gauges)))
+    results = run_sweep(specs, args.out, engine=args.engine, workers=args.workers, address=args.address, log=_log)
+    cmd = _command_line()
+    csv_path = T.write_csv(args.out / "table5.csv", results)
+    md_path = T.write_markdown(args.out / "table5.md", results, command=cmd)
+    for g in T.summarise(results):
+        print(f"{g['group']:>18s}: {g['with_amplitude']}/{g['cases']} cases, mean |error| "
+              f"{_f(g['mean_abs_error_pct'])} %, max {_f(g['max_abs_error_pct'])} % "
+              f"(correct Biesel on the same cases {_f(g['biesel_mean_abs_error_pct'])} % / "
+              f"{_f(g['biesel_max_abs_error_pct'])} %), {g['mean_cpu_seconds']:.3g} CPU-s per case")
+    print(f"table: {csv_path}\ntable: {md_path}")
+    return 0
+
+
+def _report(args) -> int:
+    from . import table5 as T
+    from .charts import load_results, table5_results
+
+    results = table5_results(load_results(args.out))
+    if not results:
+        print(f"no cached results under {args.out}/cache", file=sys.stderr)
+        return 2
+    order = {s: i for i, s in enumerate(T.table5_scenes())}
+    results.sort(key=lambda r: (r["tier"] != "linear", -(r["dp"] or 0), order.get(r["scene"], 99),
+                                bool(r["spec"].get("only_gauges"))))
+    cmd = _command_line()
+    print(f"table: {T.write_csv(args.out / 'table5.csv', results)}")
+    print(f"table: {T.write_markdown(args.out / 'table5.md', results, command=cmd)}")
+    return 0
+
+
+def _f(v):
+    return "-" if v is None else f"{v:.1f}"
+
+
+def _convergence(args) -> int:
+    from . import convergence as C
+
+    rows = C.decay_table(args.out)
+    if not rows:
+        print(f"no cached SPH runs with extra gauges under {args.out}/cache", file=sys.stderr)
+        return 2
+    C.write_decay(args.out, rows, command=_command_line())
+    for r in rows:
+        print(f"{r['scene']} dp = {r['dp'] * 1e3:g} mm (H/dp {r['H_over_dp']:.1f}): decay "
+              f"{_f(r['decay_per_wavelength_pct'])} % per wavelength, amplitude at 24.6 m {_f(r['amp_last_mm'])} mm")
+    if args.figure:
+        C.plot_decay(args.figure, args.out)
+        print(f"figure: {args.figure}")
+    print(f"table: {args.out / 'convergence.md'}")
+    return 0
+
+
+def _hydrostatic(args) -> int:
+    from . import convergence as C
+
+    rows = C.hydrostatic(args.out, depth=args.depth, dps=args.dp, length=args.length, duration=args.duration,
+                         command=_command_line())
+    for r in rows:
+        print(f"h = {r['depth']} m, dp = {r['dp'] * 1e3:g} mm: bottom pressure {r['pressure_pa']:.1f} Pa vs "
+              f"rho g h {r['hydrostatic_pa']:.1f} Pa: error {r['error_pct']:+.2f} % ({r['wall_seconds']:.1f} s)")
+    return 0
+
+
+def _chart(args) -> int:
+    from . import charts
+
+    results = charts.load_results(args.out)
+    charts.error_vs_cost(args.figure, results)
+    print(f"figure: {args.figure}")
+    return 0
+
+
+def _bench_chart(args) -> int:
+    from . import charts
+
+    rows = []
+    for p in args.bench_json:
+        data = json.loads(Path(p).read_text(encoding="utf-8"))
+        rows += data if isinstance(data, list) else [data]
+    charts.throughput_chart(args.figure, rows)
+    print(f"figure: {args.figure}")
+    return 0

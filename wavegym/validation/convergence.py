@@ -1,0 +1,227 @@
+"""How far SPH holds: amplitude, mean level and decay along the tank against dp,
+and the hydrostatic check of a still tank.
+
+Decay: a Table 5 run with extra gauges (``wavegym validate table5 --gauges``)
+records the steady amplitude a(x) at every gauge.  Each is divided by the
+linear tier's amplitude at the same gauge over the same steady window (the
+linear tier has no numerical damping, and the same window cancels the
+dispersive front's transient common to both), and ln(a_sph / a_linear) is
+fitted by a straight line in x / L:
+
+    a_sph / a_linear = R0 exp(-gamma x / L)
+
+The decay per wavelength is ``1 - exp(-gamma)`` (in %), and the distance the
+wave holds is where the fitted ratio has lost 10 % (``x90``).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .cache import CaseCache
+from .table5 import GAUGE, CaseSpec, analyse_record, build_scene
+
+#: the fitted ratio a_sph / a_linear at which the wave no longer "holds"
+HOLD_RATIO = 0.9
+
+
+def linear_reference(result: dict) -> dict:
+    """The linear tier's steady amplitude at each gauge of an SPH result, over the same windows."""
+    from ..models.linear import LinearTank
+    from ..plan import plan as make_plan
+
+    spec = CaseSpec.from_dict(result["spec"])
+    scene = build_scene(spec)
+    p = make_plan(scene, model="sph", dp=spec.dp, duration=spec.duration)  # the SPH run's windows
+    lin = LinearTank(scene.probes, scene.depth, output_dt=scene.output.dt, motion=scene.motion())
+    lin.advance(p.duration)
+    t, v = lin.samples()
+    return analyse_record(t, v, scene.probes, p)
+
+
+def decay_fit(x: Sequence[float], ratio: Sequence[float], wavelength: float) -> dict:
+    """Least-squares fit of ln(ratio) = ln R0 - gamma x / L."""
+    x = np.asarray(x, float) / wavelength
+    y = np.log(np.asarray(ratio, float))
+    if x.size < 2:
+        raise ValueError("need at least two gauges for a decay fit")
+    A = np.vstack([np.ones_like(x), -x]).T
+    (lnr0, gamma), *_ = np.linalg.lstsq(A, y, rcond=None)
+    resid = y - A @ np.array([lnr0, gamma])
+    x90 = (lnr0 - math.log(HOLD_RATIO)) / gamma if gamma > 0 else math.inf
+    return {"R0": float(math.exp(lnr0)), "gamma": float(gamma),
+            "decay_per_wavelength_pct": float(100.0 * (1.0 - math.exp(-gamma))),
+            "hold_wavelengths": float(max(x90, 0.0)), "hold_m": float(max(x90, 0.0) * wavelength),
+            "rms_residual": float(np.sqrt(np.mean(resid ** 2)))}
+
+
+def decay_rows(results: Sequence[dict]) -> list[dict]:
+    """One row per SPH result with extra gauges: amplitudes along the tank and the decay fit."""
+    rows = []
+    for r in results:
+        if r.get("tier") != "sph" or not r.get("spec", {}).get("gauges"):
+            continue
+        lin = linear_reference(r)
+        xs, ratios, amps, lins, levels = [], [], [], [], []
+        for name, g in sorted(r["gauges"].items(), key=lambda kv: kv[1]["x"]):
+            a, al = g.get("amplitude"), lin.get(name, {}).get("amplitude")
+            if a is None or not al:
+                continue
+            xs.append(g["x"])
+            amps.append(a)
+            lins.append(al)
+            ratios.append(a / al)
+            levels.append(g.get("mean_level"))
+        row = {"scene": r["scene"], "dp": r["dp"], "H_over_dp": r["H_over_dp"], "depth_over_dp": r["depth_over_dp"],
+               "wavelength": r["wavelength"], "x": xs, "amplitude": amps, "linear_amplitude": lins, "ratio": ratios,
+               "mean_level": levels, "particles": r["particles"], "wall_seconds": r["wall_seconds"],
+               "cpu_seconds": r["cpu_seconds"], "error_pct": r.get("error_pct"),
+               "amp_last_mm": 1e3 * r["amplitude"] if r.get("amplitude") is not None else None,
+               "mean_level_last_mm": 1e3 * r["mean_level"] if r.get("mean_level") is not None else None,
+               "code_version": r.get("code_version")}
+        if len(xs) >= 2:
+            row.update(decay_fit(xs, ratios, r["wavelength"]))
+        else:
+            row.update(R0=None, gamma=None, decay_per_wavelength_pct=None, hold_wavelengths=None, hold_m=None,
+                       rms_residual=None)
+        rows.append(row)
+    rows.sort(key=lambda d: (d["scene"], -d["dp"]))
+    return rows
+
+
+def decay_table(out) -> list[dict]:
+    return decay_rows(CaseCache(Path(out) / "cache").entries())
+
+
+def _f(v, nd=1):
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{nd}f}"
+
+
+def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
+    lines = [f"Made by `{command}`.", ""] if command else []
+    lines += ["| case | dp (mm) | H/dp | depth/dp | particles | CPU s | amplitude at 24.6 m (mm) | error vs exp % "
+              "| mean level at 24.6 m (mm) | SPH/linear at first gauge | decay per wavelength % | holds (90 %) to |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        hold = "-" if r["hold_wavelengths"] is None else f"{r['hold_wavelengths']:.1f} L = {r['hold_m']:.1f} m"
+        lines.append("| " + " | ".join([
+            r["scene"], f"{r['dp'] * 1e3:g}", _f(r["H_over_dp"]), _f(r["depth_over_dp"]), f"{r['particles']:,}",
+            _f(r["cpu_seconds"], 0), _f(r["amp_last_mm"]), _f(r["error_pct"]), _f(r["mean_level_last_mm"], 2),
+            _f(r["ratio"][0], 3) if r["ratio"] else "-", _f(r["decay_per_wavelength_pct"], 2), hold]) + " |")
+    lines += ["", "Amplitude along the tank (SPH / linear tier over the same window):", "",
+              "| case | dp (mm) | " + " | ".join(f"x = {x:g} m" for x in (rows[0]["x"] if rows else [])) + " |",
+              "|---|---|" + "---|" * (len(rows[0]["x"]) if rows else 0)]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['dp'] * 1e3:g} | " + " | ".join(f"{q:.3f}" for q in r["ratio"]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_decay(out, rows: Sequence[dict], command: str = "") -> None:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "convergence.md").write_text(decay_markdown(rows, command), encoding="utf-8")
+    with (out / "convergence.csv").open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["scene", "dp_mm", "H_over_dp", "depth_over_dp", "x_m", "x_over_L", "amplitude_mm",
+                    "linear_amplitude_mm", "ratio", "mean_level_mm", "decay_per_wavelength_pct", "hold_m",
+                    "code_version"])
+        for r in rows:
+            for x, a, al, q, lev in zip(r["x"], r["amplitude"], r["linear_amplitude"], r["ratio"], r["mean_level"]):
+                w.writerow([r["scene"], f"{r['dp'] * 1e3:g}", f"{r['H_over_dp']:.3g}", f"{r['depth_over_dp']:.3g}",
+                            f"{x:g}", f"{x / r['wavelength']:.3f}", f"{a * 1e3:.4g}", f"{al * 1e3:.4g}", f"{q:.4f}",
+                            "" if lev is None else f"{lev * 1e3:.4g}",
+                            _f(r["decay_per_wavelength_pct"], 3), _f(r["hold_m"], 2), r["code_version"]])
+
+
+def plot_decay(path, out) -> Path:
+    from ..outputs import _pyplot
+
+    plt = _pyplot()
+    rows = decay_table(out)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for r in rows:
+        x = np.asarray(r["x"]) / r["wavelength"]
+        line, = ax.plot(x, r["ratio"], "o", label=f"{r['scene'].replace('kobe_', '')}, dp {r['dp'] * 1e3:g} mm "
+                                                  f"(H/dp {r['H_over_dp']:.1f})")
+        if r["gamma"] is not None:
+            xf = np.linspace(0, x.max(), 50)
+            ax.plot(xf, r["R0"] * np.exp(-r["gamma"] * xf), "-", color=line.get_color(), lw=1)
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.axhline(HOLD_RATIO, color="0.5", lw=0.8, ls="--")
+    ax.set_xlabel("distance from the piston x / L (wavelengths)")
+    ax.set_ylabel("steady amplitude, SPH / linear tier")
+    ax.set_title("Wave decay along the tank (Kobe T = 1.15 s, h = 0.4 m)")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# --- hydrostatic check ------------------------------------------------------------------
+def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: float = 2.0) -> dict:
+    """A still tank settled and run for ``duration``; bottom pressure (mean of the last half) vs rho g h."""
+    from ..probes import PRESSURE, Probe
+    from ..sph.config import SPHConfig
+    from ..sph.tank import SPHTank
+    from ..scene import load_scene
+
+    # the Kobe scenes' numerics (the paper's Table 3), without the waves
+    overrides = load_scene("kobe_T1.95_A16.5_h1.10").numerics.sph_overrides()
+    probes = (Probe("p_bottom", PRESSURE, length / 2, 0.0), Probe("p_mid", PRESSURE, length / 2, depth / 2))
+    cfg = SPHConfig(length=length, depth=depth, dp=dp, probes=probes, **overrides)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    tank = SPHTank(cfg)
+    tank.advance(duration)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    t, v = tank.samples()
+    late = t >= duration / 2
+    rho_g = cfg.rho0 * cfg.gravity
+    p_bot = float(np.mean(v[late, 0]))
+    p_mid = float(np.mean(v[late, 1]))
+    return {"depth": depth, "dp": dp, "length": length, "duration": duration, "particles": tank.n_particles,
+            "pressure_pa": p_bot, "hydrostatic_pa": rho_g * depth, "error_pct": 100 * (p_bot / (rho_g * depth) - 1),
+            "mid_pressure_pa": p_mid, "mid_hydrostatic_pa": rho_g * depth / 2,
+            "mid_error_pct": 100 * (p_mid / (rho_g * depth / 2) - 1),
+            "std_pa": float(np.std(v[late, 0])), "wall_seconds": wall, "cpu_seconds": cpu,
+            "settle_time": cfg.settle_time, "max_density_variation": tank.max_density_variation}
+
+
+def hydrostatic(out, depth: float = 1.1, dps: Sequence[float] = (0.055,), length: float = 2.0,
+                duration: float = 2.0, command: str = "") -> list[dict]:
+    """Run :func:`hydrostatic_case` per dp (cached like the Table 5 cases) and write hydrostatic.md."""
+    from .cache import cache_key, code_version
+
+    cache = CaseCache(Path(out) / "cache_hydrostatic")
+    rows = []
+    for dp in dps:
+        params = {"hydrostatic": {"depth": depth, "dp": dp, "length": length, "duration": duration}}
+        version = code_version("sph", files=("sph/kernels.py", "sph/cpu.py", "sph/geometry.py", "sph/config.py",
+                                             "sph/tank.py", "scene.py", "validation/convergence.py"))
+        key = cache_key(params, version)
+        r, _ = cache.load(key)
+        if r is None:
+            r = hydrostatic_case(depth, dp, length, duration)
+            r.update(key=key, code_version=version)
+            cache.store(key, r, params)
+        rows.append(r)
+    lines = [f"Made by `{command}`.", ""] if command else []
+    lines += ["| depth (m) | dp (mm) | depth/dp | particles | bottom p (Pa) | rho g h (Pa) | error % | "
+              "mid-depth error % | std (Pa) | CPU s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['depth']:g} | {r['dp'] * 1e3:g} | {r['depth'] / r['dp']:.0f} | {r['particles']:,} | "
+                     f"{r['pressure_pa']:.1f} | {r['hydrostatic_pa']:.1f} | {r['error_pct']:+.2f} | "
+                     f"{r['mid_error_pct']:+.2f} | {r['std_pa']:.1f} | {r['cpu_seconds']:.1f} |")
+    lines += ["", "The paper (h = 1.1 m, dp = 3 mm): 1.87 % error at the bottom sensor.", ""]
+    Path(out).mkdir(parents=True, exist_ok=True)
+    (Path(out) / "hydrostatic.md").write_text("\n".join(lines), encoding="utf-8")
+    return rows

@@ -1,0 +1,101 @@
+"""Run many cases in parallel: a local process pool (default), in-process
+("serial"), or a Dask distributed cluster (optional: ``pip install 'wavegym[sweep]'``).
+
+Every engine runs the same function, :func:`wavegym.validation.table5.run_cached`,
+on each :class:`~wavegym.validation.table5.CaseSpec`: a case already in the
+cache under its key is not run again, and each finished case is written to
+the cache at once, so an interrupted sweep resumes where it stopped.  The
+cache folder must be visible to every worker (a shared file system on a real
+cluster).  Results come back in the order of the specs.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+from .table5 import CaseSpec, run_cached
+
+ENGINES = ("process", "serial", "dask")
+
+
+def _job(spec_dict: dict, out: str) -> dict:
+    """What a worker runs (module-level, so it pickles by reference)."""
+    return run_cached(CaseSpec.from_dict(spec_dict), Path(out), log=lambda m: print(m, file=sys.stderr))
+
+
+def _report(log, i, n, r):
+    if log is None:
+        return
+    amp = r.get("amplitude")
+    err = r.get("error_pct")
+    log(f"[{i}/{n}] {r['label']}: " + ("cached" if r.get("cached") else f"ran in {r['wall_seconds']:.1f} s")
+        + (f", amplitude {amp * 1e3:.2f} mm" if amp is not None else ", no amplitude")
+        + (f", error {err:+.1f} %" if err is not None else "") + f" ({r['status']})")
+
+
+def run_sweep(specs: Sequence[CaseSpec], out, engine: str = "process", workers: Optional[int] = None,
+              address: Optional[str] = None, log: Optional[Callable[[str], None]] = None) -> list[dict]:
+    """Results of ``specs`` (cached or run), in their order.
+
+    ``engine``: "process" (a local process pool of ``workers``, default the
+    CPU count capped by the number of cases), "serial", or "dask" (a Dask
+    distributed client at ``address``, or a LocalCluster of ``workers``
+    single-threaded worker processes when no address is given).
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    out = Path(out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    specs = list(specs)
+    n = len(specs)
+    if n == 0:
+        return []
+    results: list = [None] * n
+    if engine == "serial":
+        for i, s in enumerate(specs):
+            results[i] = _job(s.to_dict(), str(out))
+            _report(log, i + 1, n, results[i])
+        return results
+    if engine == "process":
+        workers = max(1, min(workers or os.cpu_count() or 1, n))
+        # spawn: a fresh interpreter per worker (no forked numba thread pools)
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = {pool.submit(_job, s.to_dict(), str(out)): i for i, s in enumerate(specs)}
+            done = 0
+            for f in as_completed(futures):
+                i = futures[f]
+                results[i] = f.result()
+                done += 1
+                _report(log, done, n, results[i])
+        return results
+    try:
+        from distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError as e:
+        raise RuntimeError("the dask engine needs Dask distributed: pip install 'wavegym[sweep]'") from e
+    cluster = None
+    if address:
+        client = Client(address)
+    else:
+        cluster = LocalCluster(n_workers=max(1, min(workers or os.cpu_count() or 1, n)), threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futures = [client.submit(_job, s.to_dict(), str(out), pure=False, key=f"wavegym-case-{i}-{s.label()}")
+                   for i, s in enumerate(specs)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        done = 0
+        for f in dask_completed(futures):
+            i = index[f.key]
+            results[i] = f.result()
+            done += 1
+            _report(log, done, n, results[i])
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return results
