@@ -1,0 +1,530 @@
+"""``WaveTank-v0``: make a target wave height at the far-field probe with a piston wave maker.
+
+A thin Gymnasium layer over the model interface (:class:`~wavegym.models.base.WaveModel`):
+the scene is planned (:func:`wavegym.plan.plan`) and the model built from the
+plan; each action sets the target of an actuator-limited piston
+(:class:`~wavegym.motion.ControlledMotion`) for one control interval, the model
+is advanced over it, and the far-field probe's record gives the observation
+and the reward.  The contract (spaces, scales, reward, delay, measured costs)
+is written out in ``docs/environment.md``.
+
+Keyword arguments (``gym.make("WaveTank-v0", **kwargs)``)
+=========================  ==================  =================================================
+kwarg                      default             meaning
+=========================  ==================  =================================================
+``scene``                  ``None``            a scene name (``wavegym scenes``), a ``.toml`` path or a
+                                               :class:`~wavegym.scene.Scene`; None: the embedded default
+``model``                  ``"auto"``          ``"sph"``, ``"linear"`` or ``"auto"`` (the planner's choice;
+                                               SPH for the default scene, whose wave is too steep for
+                                               first-order theory)
+``backend``                ``"cpu"``           SPH backend: ``"cpu"``, ``"cuda"`` or ``"auto"`` (CUDA where
+                                               the tank supports it and a GPU is there, else the CPU)
+``dp``                     ``None``            SPH particle spacing override (m); None: the planner's
+``control_interval``       ``0.1``             s between actions; a whole number of the scene's output
+                                               samples ([output].dt, 0.02 s in the shipped scenes).
+                                               Solver steps per action follow from it (as frame_skip)
+``episode_seconds``        ``None``            simulated s per episode; None: the planner's duration for
+                                               the scene (ramp + front arrival + steady cycles), or the
+                                               replayed record's length; rounded up to whole intervals
+``target_height``          ``None``            fixed target wave height H* (m); None: drawn at each
+                                               reset from ``target_height_range`` with ``np_random``
+``target_height_range``    ``None``            (low, high) m; None: 0.5 to 1.0 x the scene's wave height
+                                               (Biesel height of its piston amplitude)
+``target_period``          ``None``            wave period T* (s) the reward window is sized for; None:
+                                               the scene's period
+``history``                ``16``              probe samples in the observation, one per control interval
+``reward_periods``         ``2.0``             length of the wave-height window, in target periods
+``replay``                 ``None``            a piston record (path or RecordMotion): the piston plays it
+                                               and the action is ignored (validated, not applied)
+``replay_units``           ``None``            ``"m"``/``"mm"`` for a replayed file; None: its header's unit,
+                                               else m
+``timing_info``            ``True``            put the step's wall time in ``info["wall_time"]`` (turn it off
+                                               for checks that demand bit-identical infos)
+``render_mode``            ``None``            ``"rgb_array"`` or ``"human"``
+=========================  ==================  =================================================
+
+Spaces: the action is a float32 Box(-1, 1, (1,)), the piston's target
+position as a fraction of [piston].stroke_limit.  The observation is a float32
+vector of ``2 * history + 5`` entries: the far-field elevation history
+eta / (H_max / 2), the pressure sensor's dynamic pressure history
+(p - rho g (h - z)) / (rho g H_max / 2) (oldest first, the last entry is now),
+the piston position / stroke_limit, its velocity / velocity_limit, the target
+height / H_max, the target period / the scene's period and the current
+wave-height estimate / H_max; H_max is the top of the target range.  Probe
+entries are clipped to +/-10 (ten times the largest target's crest).
+
+Reward: r = max(0, 1 - |H - H*| / H*) with H = 2 sqrt(2) std(eta) of the
+far-field probe over the last ``reward_periods`` target periods (the height of
+a regular wave with that variance), and r = 0 before the fastest linear wave,
+celerity sqrt(g h), can have brought anything from the piston to the probe
+(t < x / sqrt(g h)).  The probe answers an action about x / cg(T*) later
+(``info["delay"]``), so a reward is credit for actions taken that long before:
+use a discount factor whose horizon spans that many steps.
+
+Measured costs (2 CPU cores, model ``"sph"``, 0.1 s control interval; first
+reset = settle the still water and compile, or load both from the caches;
+later reset = restore the settled state from memory):
+
+=================  =========  =========================  =============  ============
+scene              particles  first reset (cold / disk)  later reset    step (0.1 s)
+=================  =========  =========================  =============  ============
+default (training)  4,524     see docs/environment.md    see docs       see docs
+tiny                2,574     see docs/environment.md    see docs       see docs
+=================  =========  =========================  =============  ============
+
+The linear tier costs about a millisecond per reset and 0.1 ms per step on any scene.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..errors import SceneError, SimulationDiverged
+from ..motion import ControlledMotion, RecordMotion
+from ..probes import ELEVATION, PRESSURE
+from ..theory import G, biesel_piston, group_velocity
+
+DEFAULT_CONTROL_INTERVAL = 0.1
+DEFAULT_HISTORY = 16
+DEFAULT_REWARD_PERIODS = 2.0
+#: probe entries of the observation are clipped to +/- this (in units of the largest target's crest)
+OBS_PROBE_LIMIT = 10.0
+#: the default target range, as fractions of the scene's wave height
+DEFAULT_TARGET_FRACTIONS = (0.5, 1.0)
+_RESET_OPTIONS = ("target_height", "target_period", "replay")
+
+
+def _number(name: str, value, *, positive: bool = True) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or (positive and v <= 0):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+class WaveTankEnv(gym.Env):
+    """Drive a piston wave maker so the far-field probe sees a target wave height.
+
+    See the module docstring for the keyword arguments, the spaces, the reward
+    and the measured costs; ``docs/environment.md`` for the full contract.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scene=None,
+        model: str = "auto",
+        backend: str = "cpu",
+        control_interval: float = DEFAULT_CONTROL_INTERVAL,
+        episode_seconds: Optional[float] = None,
+        target_height: Optional[float] = None,
+        target_height_range: Optional[tuple] = None,
+        target_period: Optional[float] = None,
+        history: int = DEFAULT_HISTORY,
+        reward_periods: float = DEFAULT_REWARD_PERIODS,
+        replay=None,
+        replay_units: Optional[str] = None,
+        dp: Optional[float] = None,
+        timing_info: bool = True,
+        render_mode: Optional[str] = None,
+    ):
+        from ..plan import BACKENDS, MODELS
+        from ..scene import Scene, load_scene
+
+        # --- cheap checks first: nothing is built before every argument is known to be good
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if isinstance(history, bool) or not isinstance(history, (int, np.integer)) or history < 1:
+            raise ValueError(f"history must be a positive integer (samples), got {history!r}")
+        if replay_units not in (None, "m", "mm"):
+            raise ValueError(f"replay_units must be None, 'm' or 'mm', got {replay_units!r}")
+        control_interval = _number("control_interval", control_interval)
+        reward_periods = _number("reward_periods", reward_periods)
+        if episode_seconds is not None:
+            episode_seconds = _number("episode_seconds", episode_seconds)
+        if dp is not None:
+            dp = _number("dp", dp)
+        self.render_mode = render_mode
+        self.timing_info = bool(timing_info)
+        self.history = int(history)
+        self.reward_periods = reward_periods
+        self.replay_units = replay_units
+
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        sc = self.scene
+        self.depth = sc.depth
+        self.dt_out = sc.output.dt
+        ratio = control_interval / self.dt_out
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+            raise ValueError(f"control_interval must be a whole multiple of the scene's output dt {self.dt_out:g} s, "
+                             f"got {control_interval!r}")
+        self.stride = int(round(ratio))
+        self.control_interval = self.stride * self.dt_out
+
+        # --- probes: the far-field gauge and the pressure sensor nearest it
+        gauges = [p for p in sc.probes if p.kind == ELEVATION]
+        if not gauges:
+            raise SceneError(f"{sc.source}: the environment needs an elevation probe (none among "
+                             f"{[p.name for p in sc.probes]})")
+        self.gauge = max(gauges, key=lambda p: p.x)
+        sensors = [p for p in sc.probes if p.kind == PRESSURE]
+        self.sensor = min(sensors, key=lambda p: (abs(p.x - self.gauge.x), p.z)) if sensors else None
+        names = [p.name for p in sc.probes]
+        self._j_eta = names.index(self.gauge.name)
+        self._j_p = names.index(self.sensor.name) if self.sensor else None
+
+        # --- the target
+        wave = sc.wave_character()
+        self.scene_period = wave.period if wave is not None else None
+        self.target_period_default = (_number("target_period", target_period) if target_period is not None
+                                      else self.scene_period)
+        if self.target_period_default is None:
+            raise ValueError(f"scene {sc.name!r} makes no waves: give target_period (s)")
+        if target_height_range is not None:
+            try:
+                lo, hi = (float(v) for v in target_height_range)
+            except (TypeError, ValueError):
+                raise ValueError(f"target_height_range must be (low, high) in m, got {target_height_range!r}") from None
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+                raise ValueError(f"target_height_range must satisfy 0 < low <= high (m), got {target_height_range!r}")
+        elif target_height is not None:
+            lo = hi = _number("target_height", target_height)
+        elif wave is not None:
+            lo, hi = (f * wave.height for f in DEFAULT_TARGET_FRACTIONS)
+        else:
+            raise ValueError(f"scene {sc.name!r} makes no waves: give target_height or target_height_range (m)")
+        self.target_height_fixed = None if target_height is None else _number("target_height", target_height)
+        if self.target_height_fixed is not None and not lo <= self.target_height_fixed <= hi:
+            raise ValueError(f"target_height {target_height!r} is outside target_height_range ({lo:g}, {hi:g})")
+        self.target_range = (lo, hi)
+        self.height_scale = hi
+        self._check_reachable(hi, self.target_period_default, "the top of the target range")
+
+        # --- a replayed record (read and checked before anything is built)
+        self._replay = self._prepare_replay(replay) if replay is not None else None
+
+        # --- the model, planned as `wavegym run` plans it
+        from ..plan import build_model, plan
+        from ..replay import replay_scene
+
+        model_scene = replay_scene(sc, self._replay) if self._replay is not None else sc
+        base = plan(model_scene, model=model, dp=dp, backend="cpu" if backend == "auto" else backend)
+        if episode_seconds is None:
+            episode_seconds = self._replay.t_end if self._replay is not None else base.duration
+        self.max_steps = max(1, int(math.ceil(episode_seconds / self.control_interval - 1e-9)))
+        self.episode_seconds = self.max_steps * self.control_interval
+        self.plan = plan(model_scene, model=model, dp=dp, duration=self.episode_seconds, backend=backend)
+        try:
+            self.model = build_model(self.plan, model_scene)
+        except ValueError:
+            if backend != "auto" or self.plan.backend == "cpu":
+                raise
+            self.model = build_model(self.plan, model_scene, backend="cpu")  # a tank without that backend
+        self.tier = self.model.tier
+        self.backend = getattr(self.model, "backend", "cpu")
+        self._rho, self._g = self._fluid_constants()
+        self._p_static = (self._rho * self._g * (self.depth - self.sensor.z)) if self.sensor else 0.0
+
+        p = sc.piston
+        self.stroke, self.vmax, self.amax = p.stroke_limit, p.velocity_limit, p.acceleration_limit
+        self.motion = ControlledMotion(self.vmax, self.amax, dt_fine=min(0.002, self.control_interval / 4),
+                                       stroke_limit=self.stroke)
+        #: earliest time the far-field probe can feel the piston (fastest linear wave, sqrt(g h))
+        self.t_open = self.gauge.x / math.sqrt(G * self.depth)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_interval}
+
+        n = self.history
+        n_p = n if self.sensor else 0
+        self._n_p = n_p
+        low = np.concatenate([np.full(n + n_p, -OBS_PROBE_LIMIT), [-1.0, -1.0, 0.0, 0.0, 0.0]]).astype(np.float32)
+        high = np.concatenate([np.full(n + n_p, OBS_PROBE_LIMIT), [1.0, 1.0, 1.0, 10.0, OBS_PROBE_LIMIT]]
+                              ).astype(np.float32)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+        self.target_height = self.target_height_fixed if self.target_height_fixed is not None else hi
+        self.target_period = self.target_period_default
+        self._steps = 0
+        self._over = True
+        self._diverged = None
+        self._last_target = 0.0
+        self._human = None
+        self._height = 0.0
+
+    # --- helpers ------------------------------------------------------------------------
+    def _fluid_constants(self) -> tuple[float, float]:
+        cfg = getattr(self.model, "config", None)
+        if cfg is not None:
+            return float(cfg.rho0), float(cfg.gravity)
+        return float(getattr(self.model, "rho", 1000.0)), float(getattr(self.model, "g", G))
+
+    def _check_reachable(self, height: float, period: float, what: str) -> None:
+        """Refuse a target the piston cannot make (first-order Biesel, stroke/velocity/acceleration)."""
+        p = self.scene.piston
+        omega = 2 * math.pi / period
+        amp = min(p.stroke_limit, p.velocity_limit / omega, p.acceleration_limit / omega ** 2)
+        reach = 2.0 * amp * float(biesel_piston(period, self.depth))
+        if height > reach:
+            raise ValueError(f"{what} H = {height:g} m at T = {period:g} s is beyond what the piston can make: "
+                             f"at most {reach:.4g} m (Biesel, piston amplitude {amp * 1e3:.3g} mm within its "
+                             f"stroke, velocity and acceleration limits)")
+
+    def _prepare_replay(self, replay):
+        from ..replay import prepare_record
+
+        return prepare_record(replay, self.scene.piston, units=self.replay_units)
+
+    @property
+    def replaying(self) -> bool:
+        return self._replay is not None
+
+    @property
+    def delay(self) -> float:
+        """Time (s) a wave train of the target period takes from the piston to the far-field probe."""
+        return self.gauge.x / float(group_velocity(self.target_period, self.depth))
+
+    # --- Gymnasium API -----------------------------------------------------------------------
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(_RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}")
+        period = self.target_period_default
+        if options.get("target_period") is not None:
+            period = _number("options['target_period']", options["target_period"])
+        lo, hi = self.target_range
+        if options.get("target_height") is not None:
+            height = _number("options['target_height']", options["target_height"])
+            if height > hi * (1 + 1e-9):
+                raise ValueError(f"options['target_height'] = {height:g} m is above the top of target_height_range "
+                                 f"{hi:g} m (the observation's height scale); widen target_height_range")
+        elif self.target_height_fixed is not None:
+            height = self.target_height_fixed
+        else:
+            height = float(self.np_random.uniform(lo, hi))
+        self._check_reachable(height, period, "the target")
+        if "replay" in options:
+            rec = options["replay"]
+            self._replay = None if rec is None or rec is False else self._prepare_replay(rec)
+        self.target_height, self.target_period = height, period
+
+        wall0 = time.perf_counter()
+        self.model.reset()
+        self.motion.reset()
+        self.model.set_motion(self._replay.motion if self._replay is not None else self.motion)
+        self.model.advance(0.0)  # the t = 0 sample
+        wall = time.perf_counter() - wall0
+        self._steps = 0
+        self._over = False
+        self._diverged = None
+        self._last_target = 0.0
+        obs = self._observe()
+        info = self._info(wall)
+        if self._replay is not None:
+            from ..replay import length_note
+
+            notes = list(self._replay.notes)
+            more = length_note(self._replay, self.episode_seconds)
+            if more:
+                notes.append(more)
+            info["replay_notes"] = notes
+        if self.render_mode == "human":
+            self._render_human()
+        return obs, info
+
+    def step(self, action):
+        if self._over:
+            if self._diverged is not None:
+                raise RuntimeError(f"the simulation diverged ({self._diverged}): call reset() before step()")
+            if self._steps:
+                raise RuntimeError(f"the episode is over (truncated at t = {self.episode_seconds:g} s): "
+                                   "call reset() before step()")
+            raise RuntimeError("call reset() before step()")
+        a = self._check_action(action)
+        t0 = self._steps * self.control_interval
+        t1 = (self._steps + 1) * self.control_interval
+        if self._replay is None:
+            self._last_target = a * self.stroke
+            self.motion.command(self._last_target, t0, t1)
+        wall0 = time.perf_counter()
+        try:
+            self.model.advance(t1)
+        except SimulationDiverged as e:
+            self._diverged = e.reason
+        wall = time.perf_counter() - wall0
+        self._steps += 1
+        truncated = self._diverged is not None or self._steps >= self.max_steps
+        self._over = truncated
+        obs = self._observe()
+        height = self._height
+        active = self._diverged is None and self.model.time >= self.t_open - 1e-9
+        reward = max(0.0, 1.0 - abs(height - self.target_height) / self.target_height) if active else 0.0
+        info = self._info(wall)
+        if self._diverged is not None:
+            info["diverged"] = self._diverged
+        if self.render_mode == "human":
+            self._render_human()
+        return obs, float(reward), False, bool(truncated), info
+
+    def _check_action(self, action) -> float:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a number in [-1, 1] (the piston target / stroke limit), "
+                             f"got {action!r}") from None
+        if a.size != 1:
+            raise ValueError(f"action must hold one number (shape (1,)), got shape {a.shape}: {action!r}")
+        v = float(a.reshape(-1)[0])
+        if not math.isfinite(v):
+            raise ValueError(f"action {v!r} is not finite: the piston target must be a number in [-1, 1]")
+        return min(1.0, max(-1.0, v))
+
+    # --- observation, height, info ----------------------------------------------------------
+    def _observe(self) -> np.ndarray:
+        t, v = self.model.samples()
+        last = len(t) - 1
+        idx = np.maximum(last - self.stride * np.arange(self.history - 1, -1, -1), 0)
+        eta_scale = 0.5 * self.height_scale
+        parts = [v[idx, self._j_eta] / eta_scale]
+        if self.sensor is not None:
+            parts.append((v[idx, self._j_p] - self._p_static) / (self._rho * self._g * eta_scale))
+        probes = np.clip(np.concatenate(parts), -OBS_PROBE_LIMIT, OBS_PROBE_LIMIT)
+        tn = float(t[last])
+        window = max(2, int(round(self.reward_periods * self.target_period / self.dt_out)))
+        eta_w = v[max(0, last + 1 - window):, self._j_eta]
+        self._height = 2.0 * math.sqrt(2.0) * float(np.std(eta_w)) if eta_w.size > 1 else 0.0
+        self._t_obs = tn
+        x = float(self.motion_source.position(tn))
+        u = float(self.motion_source.velocity(tn))
+        rest = np.array([np.clip(x / self.stroke, -1, 1), np.clip(u / self.vmax, -1, 1),
+                         np.clip(self.target_height / self.height_scale, 0, 1),
+                         np.clip(self.target_period / (self.scene_period or self.target_period_default), 0, 10),
+                         np.clip(self._height / self.height_scale, 0, OBS_PROBE_LIMIT)])
+        return np.concatenate([probes, rest]).astype(np.float32)
+
+    @property
+    def motion_source(self):
+        return self._replay.motion if self._replay is not None else self.motion
+
+    @property
+    def wave_height(self) -> float:
+        """The current wave-height estimate at the far-field probe (m)."""
+        return self._height
+
+    def _info(self, wall: float) -> dict:
+        info = {
+            "time": float(self.model.time),
+            "particles": int(self.model.n_particles),
+            "wave_height": float(self._height),
+            "target_height": float(self.target_height),
+            "target_period": float(self.target_period),
+            "piston_position": float(self.motion_source.position(self.model.time)),
+            "piston_velocity": float(self.motion_source.velocity(self.model.time)),
+            "piston_target": float(self._last_target),
+            "reward_active": bool(self.model.time >= self.t_open - 1e-9),
+            "delay": float(self.delay),
+            "tier": self.tier,
+            "replay": self._replay is not None,
+        }
+        if self.timing_info:
+            info["wall_time"] = float(wall)
+        return info
+
+    # --- rendering --------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; make the env with render_mode='rgb_array'")
+            return None
+        if self.render_mode == "rgb_array":
+            return self._frame()
+        self._render_human()
+        return None
+
+    def _frame(self) -> np.ndarray:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(8, 4.5), dpi=80)
+        canvas = FigureCanvasAgg(fig)
+        ax_tank, ax_series = fig.subplots(2, 1, gridspec_kw={"height_ratios": [1.1, 1]})
+        h = self.depth
+        x_pist = float(self.motion_source.position(self.model.time))
+        if hasattr(self.model, "particles"):
+            parts = self.model.particles()
+            fl = parts["fluid"]
+            ax_tank.scatter(parts["x"][~fl], parts["z"][~fl], s=1, c="0.6", linewidths=0)
+            sc = ax_tank.scatter(parts["x"][fl], parts["z"][fl], s=1.5, c=parts["p"][fl], cmap="viridis",
+                                 linewidths=0)
+            fig.colorbar(sc, ax=ax_tank, label="p (Pa)", fraction=0.04, pad=0.01)
+            x_max = float(parts["x"].max())
+        else:
+            x_max = max(p.x for p in self.scene.probes) * 1.15
+            ax_tank.fill_between([x_pist, x_max], 0, h, color="tab:blue", alpha=0.25, lw=0)
+        t, v = self.model.samples()
+        for p in self.scene.probes:
+            j = [q.name for q in self.scene.probes].index(p.name)
+            if p.kind == ELEVATION:
+                ax_tank.axvline(p.x, color="tab:red", lw=0.8, ls="--")
+                ax_tank.plot([p.x], [h + v[-1, j]], "v", color="tab:red", ms=6)
+            else:
+                ax_tank.plot([p.x], [p.z], "s", color="tab:orange", ms=5)
+        ax_tank.axvline(x_pist, color="k", lw=2)
+        ax_tank.set_xlim(min(-self.stroke, x_pist) - 0.05, x_max)
+        ax_tank.set_ylim(-0.05 * h, 1.6 * h)
+        ax_tank.set_ylabel("z (m)")
+        ax_tank.set_title(f"{self.scene.name} ({self.tier}): t = {self.model.time:.2f} s, "
+                          f"H = {self._height * 1e3:.1f} mm, target {self.target_height * 1e3:.1f} mm", fontsize=9)
+        span = max(10.0, 3 * self.delay)
+        keep = t >= t[-1] - span
+        ax_series.plot(t[keep], v[keep, self._j_eta] * 1e3, color="tab:blue", lw=1, label=f"eta {self.gauge.name}")
+        if self.sensor is not None:
+            head = (v[keep, self._j_p] - self._p_static) / (self._rho * self._g) * 1e3
+            ax_series.plot(t[keep], head, color="tab:orange", lw=0.8, label=f"p / rho g {self.sensor.name}")
+        for s in (-0.5, 0.5):
+            ax_series.axhline(s * self.target_height * 1e3, color="tab:green", lw=0.8, ls=":")
+        ax_series.axvline(self.t_open, color="0.5", lw=0.8, ls="--")
+        ax_series.set_xlabel("t (s)")
+        ax_series.set_ylabel("mm")
+        ax_series.legend(loc="upper left", fontsize=7)
+        fig.tight_layout()
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+    def _render_human(self) -> None:
+        import matplotlib.pyplot as plt
+
+        frame = self._frame()
+        if self._human is None:
+            fig, ax = plt.subplots(figsize=(8, 4.5))
+            ax.axis("off")
+            self._human = (fig, ax.imshow(frame))
+        else:
+            self._human[1].set_data(frame)
+        fig = self._human[0]
+        fig.canvas.draw_idle()
+        if plt.get_backend().lower() != "agg":
+            plt.pause(1e-3)
+
+    def close(self):
+        if self._human is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._human[0])
+            self._human = None
+        super().close()
