@@ -1,0 +1,223 @@
+"""Validation machinery: Table 5 through the linear tier, the case cache, the sweep
+engines, the tables, the decay fit, the hydrostatic check and the CLI."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import statistics
+
+import numpy as np
+import pytest
+
+from wavegym import theory
+from wavegym.cli import main
+from wavegym.reference import load_table5
+from wavegym.validation import cache as vcache
+from wavegym.validation import table5 as T
+from wavegym.validation.convergence import decay_fit, hydrostatic_case
+from wavegym.validation.sweep import run_sweep
+
+
+@pytest.fixture(scope="module")
+def linear_steady(tmp_path_factory):
+    """All 18 cases through the linear tier with a long steady window (30 cycles after the front)."""
+    out = tmp_path_factory.mktemp("lin30")
+    specs = [T.CaseSpec(s, "linear", steady_cycles=30) for s in T.table5_scenes()]
+    return run_sweep(specs, out, engine="serial")
+
+
+def test_linear_tier_reproduces_correct_biesel(linear_steady):
+    assert len(linear_steady) == 18
+    for r in linear_steady:
+        assert r["status"] == "completed"
+        assert r["biesel_amplitude"] == pytest.approx(theory.biesel_piston(r["T"], r["h"]) * r["A"])
+        # linear tier == first-order Biesel in the steady state: within 1 % (the brief: 2 %)
+        assert abs(r["vs_biesel_pct"]) < 1.0, r["label"]
+        assert r["error_pct"] == pytest.approx(r["biesel_error_pct"], abs=1.0)
+    errs = [abs(r["error_pct"]) for r in linear_steady]
+    biesel = [abs(r["biesel_error_pct"]) for r in linear_steady]
+    # the correct-Biesel column against the experiment: mean 10.0 %, max 18.2 % (the paper's figures)
+    assert statistics.fmean(biesel) == pytest.approx(10.0, abs=0.1)
+    assert max(biesel) == pytest.approx(18.2, abs=0.1)
+    assert statistics.fmean(errs) == pytest.approx(10.0, abs=0.5)
+    assert max(errs) == pytest.approx(18.2, abs=1.0)
+
+
+def test_result_carries_table5_columns(linear_steady):
+    rows = {(r.period, r.amplitude, r.depth): r for r in load_table5()}
+    for r in linear_steady:
+        row = rows[(r["T"], r["A"], r["h"])]
+        assert r["exp_amplitude"] == row.exp_amplitude
+        assert r["paper_sph_error_pct"] == row.paper_sph_error_pct
+        assert r["error_pct"] == pytest.approx(100 * (r["amplitude"] - row.exp_amplitude) / row.exp_amplitude)
+        assert r["particles"] == 0 and r["particle_steps"] == 0.0
+        assert r["cpu_seconds"] > 0 and r["wall_seconds"] > 0
+
+
+def test_resolve_cases():
+    every = T.table5_scenes()
+    assert len(every) == 18 and every[0] == "kobe_T1.95_A16.5_h1.10" and every[-1] == "kobe_T1.15_A50.5_h0.40"
+    assert T.resolve_cases(None) == every
+    assert T.resolve_cases(["1,18"]) == [every[0], every[-1]]
+    assert T.resolve_cases(["kobe_T1.15_A33.0_h0.75", "2"]) == ["kobe_T1.15_A33.0_h0.75", every[1]]
+    with pytest.raises(ValueError, match="rows 1..18"):
+        T.resolve_cases(["19"])
+    with pytest.raises(ValueError, match="not a Table 5 case"):
+        T.resolve_cases(["kobe_T9"])
+
+
+def test_spec_round_trip_and_keys():
+    a = T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04, gauges=(2.0, 4.0), steady_cycles=6)
+    assert T.CaseSpec.from_dict(a.to_dict()) == a
+    assert "only_gauges" not in a.to_dict()  # absent when off: keys of older runs stay valid
+    k1, v1, _ = T.spec_key(a)
+    assert T.spec_key(a)[0] == k1
+    for other in (T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.033, gauges=(2.0, 4.0), steady_cycles=6),
+                  T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04, gauges=(2.0,), steady_cycles=6),
+                  T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04, gauges=(2.0, 4.0), steady_cycles=6,
+                             only_gauges=True),
+                  T.CaseSpec("kobe_T1.15_A16.5_h0.75", "sph", 0.04, gauges=(2.0, 4.0), steady_cycles=6)):
+        assert T.spec_key(other)[0] != k1
+    # another code version, another key
+    assert vcache.cache_key({"a": 1}, "v1") != vcache.cache_key({"a": 1}, "v2")
+    assert vcache.code_version("sph") != vcache.code_version("linear")
+    assert vcache.code_version("sph", files=("sph/cpu.py",)) != vcache.code_version("sph", files=("sph/tank.py",))
+    only = T.build_scene(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04, gauges=(2.0, 4.5), only_gauges=True))
+    assert [p.name for p in only.probes] == ["g0200", "g0450"]
+
+
+def test_cache_hit_corrupt_and_foreign_entries(tmp_path):
+    spec = T.CaseSpec("kobe_T1.15_A16.5_h0.40", "linear")
+    first = T.run_cached(spec, tmp_path)
+    assert first["cached"] is False
+    key = first["key"]
+    path = tmp_path / "cache" / f"{key}.json"
+    stored = json.loads(path.read_text())
+    assert stored["key"] == key and stored["result"]["amplitude"] == first["amplitude"]
+    again = T.run_cached(spec, tmp_path)
+    assert again["cached"] is True and again["amplitude"] == first["amplitude"]
+
+    msgs = []
+    path.write_text(path.read_text()[:200])  # a half-written file
+    rebuilt = T.run_cached(spec, tmp_path, log=msgs.append)
+    assert rebuilt["cached"] is False and rebuilt["amplitude"] == pytest.approx(first["amplitude"], rel=1e-12)
+    assert msgs and "unreadable" in msgs[0]
+    json.loads(path.read_text())  # whole again
+
+    data = json.loads(path.read_text())
+    data["key"] = "somebody-else"
+    path.write_text(json.dumps(data))
+    msgs.clear()
+    assert T.run_cached(spec, tmp_path, log=msgs.append)["cached"] is False
+    assert "not a cache entry" in msgs[0]
+
+    data = json.loads(path.read_text())
+    data["result"] = [1, 2]
+    path.write_text(json.dumps(data))
+    assert T.run_cached(spec, tmp_path)["cached"] is False
+
+
+PHYSICS = ("amplitude", "mean_level", "error_pct", "vs_biesel_pct", "steps", "duration")
+
+
+def _physics(results):
+    return [(r["label"],) + tuple(r[k] for k in PHYSICS) for r in results]
+
+
+def test_sweep_engines_agree(tmp_path):
+    specs = [T.CaseSpec("kobe_T1.95_A33.0_h0.40", "linear"), T.CaseSpec("kobe_T1.15_A33.0_h1.10", "linear")]
+    serial = run_sweep(specs, tmp_path / "serial", engine="serial")
+    pool = run_sweep(specs, tmp_path / "pool", engine="process", workers=2)
+    assert _physics(pool) == _physics(serial)
+    assert [r["cached"] for r in pool] == [False, False]
+    # resumed: everything from the cache, same numbers
+    again = run_sweep(specs, tmp_path / "pool", engine="process", workers=2)
+    assert [r["cached"] for r in again] == [True, True] and _physics(again) == _physics(serial)
+    with pytest.raises(ValueError, match="engine"):
+        run_sweep(specs, tmp_path, engine="mpi")
+
+
+def test_dask_local_cluster_sweep(tmp_path):
+    pytest.importorskip("distributed")
+    specs = [T.CaseSpec("kobe_T1.95_A33.0_h0.40", "linear"), T.CaseSpec("kobe_T1.15_A33.0_h1.10", "linear")]
+    serial = run_sweep(specs, tmp_path / "serial", engine="serial")
+    dask = run_sweep(specs, tmp_path / "dask", engine="dask", workers=2)
+    assert _physics(dask) == _physics(serial)
+    assert all((tmp_path / "dask" / "cache" / f"{r['key']}.json").is_file() for r in dask)
+
+
+def test_tables(tmp_path, linear_steady):
+    csv_path = T.write_csv(tmp_path / "t.csv", linear_steady)
+    with csv_path.open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 18 and tuple(rows[0]) == T.CSV_COLUMNS
+    first = rows[0]
+    assert first["scene"] == "kobe_T1.95_A16.5_h1.10" and first["tier"] == "linear" and first["dp_mm"] == ""
+    assert float(first["exp_mm"]) == pytest.approx(18.2)
+    assert float(first["biesel_mm"]) == pytest.approx(1e3 * theory.biesel_piston(1.95, 1.1) * 0.0165, rel=1e-5)
+    assert float(first["error_pct"]) == pytest.approx(linear_steady[0]["error_pct"], rel=1e-5)
+
+    md = T.markdown(linear_steady, command="wavegym validate table5")
+    lines = md.splitlines()
+    assert lines[0] == "Made by `wavegym validate table5`."
+    case_rows = [ln for ln in lines if ln.startswith("| kobe_")]
+    assert len(case_rows) == 18
+    assert case_rows[0].split(" | ")[4] == "18.2"  # exp (mm)
+    (summary,) = [ln for ln in lines if ln.startswith("| linear |")]
+    cells = summary.strip("| ").split(" | ")
+    g = T.summarise(linear_steady)[0]
+    assert cells[1] == "18/18" and cells[2] == f"{g['mean_abs_error_pct']:.1f}" and cells[3] == f"{g['max_abs_error_pct']:.1f}"
+    assert "mean |error| 6.0 %" in md
+
+
+def test_decay_fit():
+    L = 1.8
+    x = np.array([2.0, 4.0, 8.0, 16.0, 24.6])
+    ratio = 0.97 * np.exp(-0.05 * x / L)
+    fit = decay_fit(x, ratio, L)
+    assert fit["R0"] == pytest.approx(0.97)
+    assert fit["gamma"] == pytest.approx(0.05)
+    assert fit["decay_per_wavelength_pct"] == pytest.approx(100 * (1 - math.exp(-0.05)))
+    assert fit["hold_wavelengths"] == pytest.approx(math.log(0.97 / 0.9) / 0.05)
+    assert fit["hold_m"] == pytest.approx(fit["hold_wavelengths"] * L)
+    assert fit["rms_residual"] < 1e-12
+    assert decay_fit(x, np.ones_like(x), L)["hold_wavelengths"] == math.inf
+    with pytest.raises(ValueError):
+        decay_fit([1.0], [1.0], L)
+
+
+def test_hydrostatic_coarse():
+    r = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0)
+    assert r["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
+    # mid-depth: within 3 % of rho g h/2; the bottom sensor reads low (kernel cut by the wall)
+    assert abs(r["mid_error_pct"]) < 3.0
+    assert -35.0 < r["error_pct"] < 0.0
+    assert r["max_density_variation"] < 0.01
+
+
+def test_cli_table5_report_chart(tmp_path, capsys):
+    out = tmp_path / "v"
+    assert main(["validate", "table5", "--cases", "1", "12", "--engine", "serial", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "linear: 2/2 cases" in text
+    md = (out / "table5.md").read_text()
+    assert md.count("| kobe_") == 2
+    assert main(["validate", "report", "--out", str(out)]) == 0
+    assert (out / "table5.md").read_text().count("| kobe_") == 2
+    fig = tmp_path / "c.png"
+    assert main(["validate", "chart", "--out", str(out), "--figure", str(fig)]) == 0
+    assert fig.stat().st_size > 10_000
+    assert main(["validate", "table5", "--cases", "99", "--out", str(out)]) == 2
+    assert main(["validate", "table5", "--model", "fem", "--out", str(out)]) == 2
+    assert main(["validate"]) == 2
+
+
+def test_cli_bench_chart(tmp_path):
+    rows = [{"case": "a", "backend": "cpu", "threads": 1, "particles": 7000, "particle_steps_per_s": 9e5},
+            {"case": "b", "backend": "cpu", "threads": 1, "particles": 26000, "particle_steps_per_s": 1e6}]
+    src = tmp_path / "b.json"
+    src.write_text(json.dumps(rows))
+    fig = tmp_path / "b.png"
+    assert main(["validate", "bench-chart", str(src), "--figure", str(fig)]) == 0
+    assert fig.stat().st_size > 10_000
