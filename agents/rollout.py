@@ -1,0 +1,155 @@
+"""Running one controller (a trained policy or a baseline) through WaveTank-v0 episodes.
+
+The achieved height of an episode is measured the way the tank's validation
+measures it (:func:`wavegym.analysis.steady_amplitude`): the mean
+zero-up-crossing height of the complete waves at the far-field gauge over the
+last ``steady_periods`` target periods of the episode.  It is the same
+quantity for every controller, computed from the model's probe record, not from
+the controller's own estimate.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from wavegym.analysis import NotEnoughWaves, steady_amplitude
+
+#: reset option that sets the episode's target height
+TARGET_OPTION = "target_height"
+#: periods at the end of an episode over which the achieved height is measured
+STEADY_PERIODS = 4.0
+
+
+def monitor_keys(env) -> tuple[str, ...]:
+    """info keys SB3's Monitor copies into each finished episode's record."""
+    return ("target_height", "wave_height")
+
+
+class SB3Actor:
+    """A stable-baselines3 model as a controller (deterministic actions by default)."""
+
+    name = "policy"
+
+    def __init__(self, model, deterministic: bool = True, name: str | None = None):
+        self.model = model
+        self.deterministic = deterministic
+        if name:
+            self.name = name
+
+    def reset(self, env, target_height: float) -> None:
+        pass
+
+    def act(self, obs, info, env):
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return action
+
+
+class ControllerActor:
+    """A baseline controller (agents.baselines) acting in the environment.
+
+    Each step it is handed the far gauge's new samples and asked where the
+    piston should be at the end of the coming control interval; the action is
+    that position over the stroke limit.
+    """
+
+    def __init__(self, controller):
+        self.controller = controller
+        self.name = controller.name
+        self._n = 0
+
+    def reset(self, env, target_height: float) -> None:
+        self.controller.reset(target_height)
+        self._n = 0
+
+    def act(self, obs, info, env):
+        base = env.unwrapped
+        t, v = base.model.samples()
+        j = base._j_eta
+        if t.size > self._n:
+            self.controller.observe(t[self._n:], v[self._n:, j])
+            self._n = t.size
+        t_next = (base._steps + 1) * base.control_interval
+        return np.float32([np.clip(self.controller.target_position(t_next) / base.stroke, -1.0, 1.0)])
+
+
+@dataclass
+class Episode:
+    controller: str
+    target: float
+    reward: float
+    steps: int
+    height: float            # achieved steady height (m), mean zero-crossing H over the last periods
+    height_std: float
+    env_height: float        # the env's own estimate at the end (2 sqrt 2 std over its window)
+    wall_s: float
+    diverged: str | None = None
+    t: np.ndarray = field(repr=False, default=None)
+    eta: np.ndarray = field(repr=False, default=None)
+    piston: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def error(self) -> float:
+        return self.height - self.target
+
+    @property
+    def rel_error(self) -> float:
+        return self.error / self.target
+
+
+def far_gauge_series(env) -> tuple[np.ndarray, np.ndarray]:
+    base = env.unwrapped
+    t, v = base.model.samples()
+    return t, v[:, base._j_eta]
+
+
+def steady_height(t, eta, period: float, t_end: float | None = None, periods: float = STEADY_PERIODS):
+    """(mean zero-up-crossing height, its std) over the last ``periods`` periods; (0, 0) without waves."""
+    t_end = float(t[-1]) if t_end is None else t_end
+    try:
+        sa = steady_amplitude(t, eta, t_end - periods * period, t_end, min_waves=1)
+    except NotEnoughWaves:
+        return 0.0, 0.0
+    return 2.0 * sa.amplitude, 2.0 * sa.std
+
+
+def run_episode(actor, env, target: float, seed: int | None = None, keep_series: bool = False,
+                steady_periods: float = STEADY_PERIODS) -> Episode:
+    wall0 = time.perf_counter()
+    obs, info = env.reset(seed=seed, options={TARGET_OPTION: float(target)})
+    actor.reset(env, float(target))
+    total, steps, diverged = 0.0, 0, None
+    pist = []
+    while True:
+        action = actor.act(obs, info, env)
+        obs, r, terminated, truncated, info = env.step(action)
+        total += float(r)
+        steps += 1
+        pist.append(info.get("piston_position", math.nan))
+        if "diverged" in info:
+            diverged = info["diverged"]
+        if terminated or truncated:
+            break
+    t, eta = far_gauge_series(env)
+    period = float(info.get("target_period", env.unwrapped.target_period))
+    h, h_std = steady_height(t, eta, period, periods=steady_periods)
+    ep = Episode(controller=actor.name, target=float(target), reward=total, steps=steps, height=h,
+                 height_std=h_std, env_height=float(info.get("wave_height", math.nan)),
+                 wall_s=time.perf_counter() - wall0, diverged=diverged)
+    if keep_series:
+        ep.t, ep.eta, ep.piston = t, eta, np.asarray(pist)
+    return ep
+
+
+def evaluate(actor, env, targets: Sequence[float], seed: int = 0, keep_series: bool = False) -> dict[str, Any]:
+    """One episode per target; the per-target episodes and their means."""
+    eps = [run_episode(actor, env, h, seed=seed + i, keep_series=keep_series) for i, h in enumerate(targets)]
+    return {
+        "episodes": eps,
+        "mean_reward": float(np.mean([e.reward for e in eps])) if eps else math.nan,
+        "mean_abs_error": float(np.mean([abs(e.error) for e in eps])) if eps else math.nan,
+        "mean_rel_error": float(np.mean([abs(e.rel_error) for e in eps])) if eps else math.nan,
+    }

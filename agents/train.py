@@ -1,0 +1,387 @@
+"""Train a stable-baselines3 policy (PPO or SAC) on WaveTank-v0 to make a target wave height.
+
+    python -m agents.train --config configs/agents/ppo_linear.toml [--steps N] [--out DIR] [--fresh]
+
+The config (TOML, see configs/agents/) has four tables:
+
+* ``[run]``   algorithm ("ppo" | "sac"), seed, total_steps, out_dir, checkpoint_every,
+  eval_every, eval_targets (m);
+* ``[env]``   keyword arguments of ``gymnasium.make("WaveTank-v0", ...)`` (scene,
+  model tier, control interval, episode length, ...), passed as they are;
+* ``[agent]`` reference_clock (true: append the phase of a clock at the target
+  period to the observation, see agents/envs.py; default true), clock_period
+  (s; absent: each episode's target period);
+* ``[algo]``  stable-baselines3 hyperparameters (learning_rate, n_steps, batch_size,
+  gamma, ..., and net_arch for the policy network).
+
+Outputs in ``out_dir``: ``config.toml`` (the config used), ``checkpoints/``
+(model, and for SAC the replay buffer, every ``checkpoint_every`` steps),
+``final_model.zip``, ``episodes.csv`` (every training episode: steps, reward,
+target, wall time), ``evaluations.csv`` (every ``eval_every`` steps the
+deterministic policy on the fixed ``eval_targets``: mean reward and height
+error), SB3's own ``progress.csv`` per training segment under ``logs/``
+(TensorBoard there too when tensorboard is installed) and
+``learning_curve.png``.  A progress bar shows the steps.  Running the same command
+again resumes from the newest checkpoint (``--fresh`` starts over).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import re
+import shutil
+import sys
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):  # run as a script: make ``agents`` importable
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np
+
+from agents import rollout
+from agents.envs import ReferenceClock, split_env_kwargs
+
+ALGORITHMS = ("ppo", "sac")
+RUN_KEYS = {"algorithm", "seed", "total_steps", "out_dir", "checkpoint_every", "eval_every", "eval_targets",
+            "eval_episode_length"}
+AGENT_KEYS = {"reference_clock", "clock_period"}
+TABLES = {"run", "env", "agent", "algo", "evaluate"}
+
+
+class ConfigError(ValueError):
+    pass
+
+
+# --- config -----------------------------------------------------------------------
+def load_config(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        cfg = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such config file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: {e}") from None
+    return check_config(cfg, str(path))
+
+
+def check_config(cfg: dict[str, Any], source: str = "<config>") -> dict[str, Any]:
+    extra = set(cfg) - TABLES
+    if extra:
+        raise ConfigError(f"{source}: unknown table(s) {sorted(extra)}; expected {sorted(TABLES)}")
+    run = dict(cfg.get("run", {}))
+    bad = set(run) - RUN_KEYS
+    if bad:
+        raise ConfigError(f"{source}: unknown [run] key(s) {sorted(bad)}; expected {sorted(RUN_KEYS)}")
+    agent = dict(cfg.get("agent", {}))
+    bad = set(agent) - AGENT_KEYS
+    if bad:
+        raise ConfigError(f"{source}: unknown [agent] key(s) {sorted(bad)}; expected {sorted(AGENT_KEYS)}")
+    algo = str(run.get("algorithm", "")).lower()
+    if algo not in ALGORITHMS:
+        raise ConfigError(f"{source}: [run].algorithm must be one of {ALGORITHMS}, got {run.get('algorithm')!r}")
+    run["algorithm"] = algo
+    run.setdefault("seed", 0)
+    run.setdefault("total_steps", 50_000)
+    run.setdefault("out_dir", f"runs/agents/{Path(source).stem}")
+    run.setdefault("checkpoint_every", 10_000)
+    run.setdefault("eval_every", 10_000)
+    run.setdefault("eval_targets", [])
+    for k in ("total_steps", "checkpoint_every", "eval_every"):
+        if not (isinstance(run[k], int) and run[k] > 0):
+            raise ConfigError(f"{source}: [run].{k} must be a positive integer, got {run[k]!r}")
+    agent.setdefault("reference_clock", True)
+    out = {"run": run, "env": dict(cfg.get("env", {})), "agent": agent, "algo": dict(cfg.get("algo", {})),
+           "evaluate": dict(cfg.get("evaluate", {})), "source": source}
+    return out
+
+
+def dump_toml(cfg: dict[str, Any]) -> str:
+    """The config back as TOML (flat tables of scalars and lists only, which is all configs hold)."""
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        return repr(v)
+
+    lines = [f"# used by agents/train.py (from {cfg.get('source', '?')})"]
+    for table in ("run", "env", "agent", "algo", "evaluate"):
+        if cfg.get(table):
+            lines.append(f"\n[{table}]")
+            lines += [f"{k} = {val(v)}" for k, v in cfg[table].items()]
+    return "\n".join(lines) + "\n"
+
+
+# --- environment ------------------------------------------------------------------
+def make_env(cfg: dict[str, Any], seed: int | None = None, env_overrides: dict[str, Any] | None = None,
+             monitor_file: str | None = None):
+    """WaveTank-v0 with the config's [env] kwargs (plus overrides), the agent wrappers and,
+    if ``monitor_file``, SB3's Monitor (episode reward/length/time, and the target)."""
+    import gymnasium as gym
+
+    kwargs = {**cfg["env"], **(env_overrides or {})}
+    ok, unknown = split_env_kwargs(kwargs)
+    if unknown:
+        raise ConfigError(f"{cfg['source']}: [env] key(s) {sorted(unknown)} are not WaveTank-v0 arguments")
+    env = gym.make("WaveTank-v0", **ok)
+    agent = cfg["agent"]
+    if agent.get("reference_clock", True):
+        env = ReferenceClock(env, agent.get("clock_period"))
+    if monitor_file is not None:
+        from stable_baselines3.common.monitor import Monitor
+
+        env = Monitor(env, monitor_file, override_existing=False, info_keywords=rollout.monitor_keys(env))
+    return env
+
+
+# --- model ------------------------------------------------------------------------
+def algorithm_class(name: str):
+    from stable_baselines3 import PPO, SAC
+
+    return {"ppo": PPO, "sac": SAC}[name]
+
+
+def build_model(cfg: dict[str, Any], env, log_dir: Path | None):
+    algo = dict(cfg["algo"])
+    policy_kwargs = dict(algo.pop("policy_kwargs", {}) or {})
+    if "net_arch" in algo:
+        policy_kwargs["net_arch"] = list(algo.pop("net_arch"))
+    if "log_std_init" in algo:
+        policy_kwargs["log_std_init"] = float(algo.pop("log_std_init"))
+    cls = algorithm_class(cfg["run"]["algorithm"])
+    return cls("MlpPolicy", env, seed=int(cfg["run"]["seed"]), policy_kwargs=policy_kwargs or None,
+               verbose=0, device="cpu", **algo)
+
+
+_CKPT = re.compile(r"_(\d+)_steps\.zip$")
+
+
+def latest_checkpoint(out_dir: Path) -> tuple[Path | None, int]:
+    best, steps = None, -1
+    for p in (out_dir / "checkpoints").glob("*_steps.zip"):
+        m = _CKPT.search(p.name)
+        if m and int(m.group(1)) > steps:
+            best, steps = p, int(m.group(1))
+    return best, max(steps, 0)
+
+
+def _logger_formats() -> list[str]:
+    formats = ["csv"]
+    try:
+        import tensorboard  # noqa: F401
+
+        formats.append("tensorboard")
+    except ImportError:
+        pass
+    return formats
+
+
+# --- callbacks --------------------------------------------------------------------
+def _callbacks(cfg, out_dir: Path, eval_env):
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+
+    run = cfg["run"]
+
+    class EpisodeCSV(BaseCallback):
+        """Appends every finished training episode to episodes.csv."""
+
+        def __init__(self, path: Path):
+            super().__init__()
+            self.path = path
+            self.t0 = time.time()
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is None:
+                    continue
+                new = not self.path.exists()
+                with self.path.open("a", newline="") as f:
+                    w = csv.writer(f)
+                    if new:
+                        w.writerow(["timesteps", "reward", "length", "target_height", "final_height", "wall_s"])
+                    w.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"],
+                                f"{info.get('target', float('nan')):.6g}",
+                                f"{info.get('final_height', float('nan')):.6g}",
+                                f"{time.time() - self.t0:.2f}"])
+            return True
+
+    class PeriodicEval(BaseCallback):
+        """The deterministic policy on the fixed eval targets, every eval_every steps -> evaluations.csv."""
+
+        def __init__(self, path: Path, every: int, targets):
+            super().__init__()
+            self.path, self.every, self.targets = path, int(every), list(targets)
+            self.next_at = None
+
+        def _on_training_start(self) -> None:
+            done = self.num_timesteps
+            self.next_at = (done // self.every + 1) * self.every if done else 0
+            if done == 0:
+                self._evaluate()
+
+        def _on_step(self) -> bool:
+            if self.targets and self.num_timesteps >= self.next_at:
+                self._evaluate()
+            return True
+
+        def _evaluate(self) -> None:
+            if not self.targets:
+                return
+            res = rollout.evaluate(rollout.SB3Actor(self.model), eval_env, self.targets,
+                                   seed=int(run["seed"]) + 10_000)
+            new = not self.path.exists()
+            with self.path.open("a", newline="") as f:
+                w = csv.writer(f)
+                if new:
+                    w.writerow(["timesteps", "mean_reward", "mean_abs_error", "mean_rel_error"])
+                w.writerow([self.num_timesteps, f"{res['mean_reward']:.6g}", f"{res['mean_abs_error']:.6g}",
+                            f"{res['mean_rel_error']:.6g}"])
+            self.logger.record("eval/mean_reward", res["mean_reward"])
+            self.logger.record("eval/mean_rel_error", res["mean_rel_error"])
+            self.next_at = (self.num_timesteps // self.every + 1) * self.every
+
+    cbs = [
+        CheckpointCallback(save_freq=int(run["checkpoint_every"]), save_path=str(out_dir / "checkpoints"),
+                           name_prefix=run["algorithm"], save_replay_buffer=run["algorithm"] == "sac"),
+        EpisodeCSV(out_dir / "episodes.csv"),
+        PeriodicEval(out_dir / "evaluations.csv", int(run["eval_every"]), run["eval_targets"]),
+    ]
+    return CallbackList(cbs)
+
+
+# --- training -----------------------------------------------------------------------
+def train(cfg: dict[str, Any], out_dir: str | Path | None = None, total_steps: int | None = None,
+          fresh: bool = False, progress: bool = True, threads: int = 1):
+    """Train (or resume) per the config; returns (model, out_dir)."""
+    import torch
+    from stable_baselines3.common.logger import configure
+
+    torch.set_num_threads(int(threads))
+    run = cfg["run"]
+    if total_steps is not None:
+        run["total_steps"] = int(total_steps)
+    out = Path(out_dir or run["out_dir"])
+    if fresh and out.exists():
+        for name in ("checkpoints", "logs"):
+            shutil.rmtree(out / name, ignore_errors=True)
+        for name in ("episodes.csv", "evaluations.csv", "monitor.csv", "final_model.zip", "learning_curve.png"):
+            (out / name).unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.toml").write_text(dump_toml(cfg))
+
+    seed = int(run["seed"])
+    env = make_env(cfg, seed=seed, monitor_file=str(out / "monitor.csv"))
+    eval_env = make_env(cfg, seed=seed + 1)
+    cls = algorithm_class(run["algorithm"])
+    ckpt, done = latest_checkpoint(out)
+    if ckpt is not None:
+        model = cls.load(ckpt, env=env, device="cpu")
+        if run["algorithm"] == "sac":
+            buf = ckpt.with_name(ckpt.name.replace(f"{run['algorithm']}_", f"{run['algorithm']}_replay_buffer_")
+                                 .replace(".zip", ".pkl"))
+            if buf.exists():
+                model.load_replay_buffer(buf)
+        print(f"resuming from {ckpt} ({model.num_timesteps} steps done)", flush=True)
+    else:
+        model = build_model(cfg, env, out / "logs")
+        env.reset(seed=seed)
+    segment = len(list((out / "logs").glob("segment_*"))) if (out / "logs").exists() else 0
+    model.set_logger(configure(str(out / "logs" / f"segment_{segment}"), _logger_formats()))
+    remaining = int(run["total_steps"]) - int(model.num_timesteps)
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=_callbacks(cfg, out, eval_env),
+                    reset_num_timesteps=False, progress_bar=progress)
+    model.save(out / "final_model.zip")
+    env.close()
+    eval_env.close()
+    try:
+        plot_learning_curve(out)
+    except Exception as e:  # a plot must never lose a finished training run
+        print(f"learning curve not drawn: {e}", file=sys.stderr)
+    return model, out
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def plot_learning_curve(out_dir: str | Path, png: str | Path | None = None) -> Path:
+    """learning_curve.png: training episode rewards (and their running mean) and the periodic
+    deterministic evaluation (mean reward, mean relative height error) against steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    png = Path(png) if png else out / "learning_curve.png"
+    ep = _read_csv(out / "episodes.csv") if (out / "episodes.csv").exists() else {}
+    ev = _read_csv(out / "evaluations.csv") if (out / "evaluations.csv").exists() else {}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    ax = axes[0]
+    if ep:
+        ax.plot(ep["timesteps"], ep["reward"], ".", ms=2, alpha=0.35, color="tab:blue", label="training episode")
+        n = max(1, min(50, ep["reward"].size // 10))
+        run_mean = np.convolve(ep["reward"], np.ones(n) / n, mode="valid")
+        ax.plot(ep["timesteps"][n - 1:], run_mean, color="tab:blue", label=f"running mean ({n} episodes)")
+    if ev:
+        ax.plot(ev["timesteps"], ev["mean_reward"], "o-", color="tab:red", ms=3, label="evaluation (fixed targets)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("episode reward")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    if ev:
+        ax.plot(ev["timesteps"], 100 * ev["mean_rel_error"], "o-", color="tab:red", ms=3)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("mean |H - H*| / H* at the far gauge (%)")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    fig.suptitle(f"{out.name}")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", required=True, help="agent config (TOML), e.g. configs/agents/ppo_linear.toml")
+    ap.add_argument("--steps", type=int, help="total environment steps (overrides [run].total_steps)")
+    ap.add_argument("--out", help="output folder (overrides [run].out_dir)")
+    ap.add_argument("--seed", type=int, help="overrides [run].seed")
+    ap.add_argument("--fresh", action="store_true", help="ignore existing checkpoints and start over")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    args = ap.parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.seed is not None:
+        cfg["run"]["seed"] = args.seed
+    t0 = time.time()
+    try:
+        model, out = train(cfg, args.out, args.steps, fresh=args.fresh, progress=not args.no_progress,
+                           threads=args.threads)
+    except KeyboardInterrupt:
+        print("interrupted: run the same command again to resume from the last checkpoint", file=sys.stderr)
+        return 130
+    print(f"{model.num_timesteps} steps, {time.time() - t0:.0f} s; final model {out / 'final_model.zip'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
