@@ -59,21 +59,36 @@ class SPHTank(WaveModel):
         Geometry, probes and numerics (validated there).
     motion : object with position(t), velocity(t), optional
         Piston motion for t >= 0; at rest if omitted.
-    backend : "cpu" (the CUDA twin is selected through the same class).
+    backend : "cpu", "cuda" (the CUDA twin in :mod:`wavegym.sph.gpu`, state on the
+        device; a clear BackendUnavailable error without a GPU) or "auto" (the
+        GPU where there is one, else the CPU with a RuntimeWarning saying so).
     cache_dir : where settled still-water states are kept (npz, keyed by the
         configuration and the solver's code); None for the user cache dir,
         False to never touch the disk.
     """
 
     tier = "sph"
+    #: the namespace of the kernels this tank sequences (cpu.py; gpu.py's twin for CUDA)
+    _kernels = C
+    _backend_name = "cpu"
+
+    def __new__(cls, config=None, motion=None, backend: str = "cpu", cache_dir=None):
+        if cls is SPHTank and backend != "cpu":
+            from .backends import resolve_backend
+
+            if resolve_backend(backend) == "cuda":
+                from .gpu import CudaSPHTank
+
+                cls = CudaSPHTank
+        return super().__new__(cls)
 
     def __init__(self, config: SPHConfig, motion: Optional[Motion] = None, backend: str = "cpu",
                  cache_dir=None):
         super().__init__(config.probes, config.depth, config.output_dt)
-        if backend not in ("cpu",):
-            raise ValueError(f"backend must be 'cpu' for this tank, got {backend!r}")
+        if backend not in ("cpu", "cuda", "auto"):
+            raise ValueError(f"backend must be one of cpu, cuda, auto, got {backend!r}")
         self.config = cfg = config
-        self.backend = backend
+        self.backend = self._backend_name
         self.cache_dir = None if cache_dir is False else Path(cache_dir) if cache_dir else default_cache_dir()
         self.motion: Motion = motion if motion is not None else _AtRest()
         self.h = cfg.h
@@ -131,7 +146,11 @@ class SPHTank(WaveModel):
         self.max_density_variation = 0.0
         self.leaked = 0
         self._settled_state = None
+        self._backend_init()
         self._sort()
+
+    def _backend_init(self) -> None:
+        """Move the arrays to where the backend computes (nothing to do on the CPU)."""
 
     # --- WaveModel contract -------------------------------------------------
     @property
@@ -279,8 +298,9 @@ class SPHTank(WaveModel):
 
     def _interact(self) -> None:
         cfg = self.config
-        C.equation_of_state(self.rho, cfg.rho0, cfg.B, cfg.gamma, cfg.c0, self.p_rho, self.csound, self.inv_rho)
-        C.interact(self.x, self.z, self.u, self.w, self.rho, self.p_rho, self.csound, self.inv_rho, self.kind,
+        K = self._kernels
+        K.equation_of_state(self.rho, cfg.rho0, cfg.B, cfg.gamma, cfg.c0, self.p_rho, self.csound, self.inv_rho)
+        K.interact(self.x, self.z, self.u, self.w, self.rho, self.p_rho, self.csound, self.inv_rho, self.kind,
                    self.cell_start, self.xmin, self.zmin, self.inv_cell, self.ncx, self.ncz, self.reach,
                    cfg.mass, self.h, self.alpha_d, cfg.rho0, cfg.c0,
                    cfg.alpha, cfg.delta, self.diffusion_code, cfg.gravity,
@@ -290,11 +310,13 @@ class SPHTank(WaveModel):
         C.step_limits(self.ax, self.az, self.drho, self.rho, self.visc, self.kind,
                       self.config.rho0, self.n_chunks, self._limits)
         lim = self._limits
-        if lim[:, 3].sum() > 0:
-            raise SimulationDiverged(f"NaN/inf in {int(lim[:, 3].sum())} particles' state", self._steps, self._t)
-        amax = math.sqrt(lim[:, 0].max())
-        vmax = lim[:, 1].max()
-        dmax = lim[:, 2].max()
+        return self._judge_limits(lim[:, 3].sum(), lim[:, 0].max(), lim[:, 1].max(), lim[:, 2].max())
+
+    def _judge_limits(self, bad, amax2, vmax, dmax):
+        """SimulationDiverged on NaN or density out of range; else (max |a|, max viscous rate)."""
+        if bad > 0:
+            raise SimulationDiverged(f"NaN/inf in {int(bad)} particles' state", self._steps, self._t)
+        amax = math.sqrt(amax2)
         if dmax > self.config.max_density_ratio:
             raise SimulationDiverged(
                 f"density deviates {100 * dmax:.1f} % from rho0 (limit {100 * self.config.max_density_ratio:.0f} %)",
@@ -339,18 +361,19 @@ class SPHTank(WaveModel):
         else:
             # settling: relax every velocity (the sponge at full strength everywhere)
             damp_x0, damp_x1, beta = self.xmin - 2.0, self.xmin - 1.0, cfg.settle_beta
+        K = self._kernels
         if cfg.scheme == "symplectic":
-            C.predictor(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az, self.drho,
+            K.predictor(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az, self.drho,
                         self.x0, self.z0, self.u0, self.w0, self.r0, 0.5 * dt, xh - self._piston_x, uh, cfg.rho0)
             self._interact()
-            C.corrector(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az, self.drho,
+            K.corrector(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az, self.drho,
                         self.x0, self.z0, self.u0, self.w0, self.r0, dt, x1 - xh, u1, cfg.rho0,
                         damp_x0, damp_x1, beta)
         else:
-            C.verlet_kick_drift(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az,
+            K.verlet_kick_drift(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az,
                                 self.drho, dt, x1 - self._piston_x, u1, cfg.rho0)
             self._interact()
-            C.verlet_kick(self.u, self.w, self.rho, self.kind, self.x, self.ax, self.az, self.drho, dt,
+            K.verlet_kick(self.u, self.w, self.rho, self.kind, self.x, self.ax, self.az, self.drho, dt,
                           cfg.rho0, damp_x0, damp_x1, beta)
         self._piston_x = x1
         self._t = t0 + dt
@@ -366,14 +389,15 @@ class SPHTank(WaveModel):
         cfg = self.config
         self._sort()  # probes need the cell list of the current positions
         out = np.empty(len(self.probes))
+        K = self._kernels
         for j, p in enumerate(self.probes):
             if p.kind == "elevation":
-                C.fluid_fraction_column(p.x, self.x, self.z, self.rho, self.kind, *self._grid_args(),
+                K.fluid_fraction_column(p.x, self.x, self.z, self.rho, self.kind, *self._grid_args(),
                                         cfg.mass, self.h, self.alpha_d, self._dz_probe, self._frac)
-                zs = C.surface_from_fraction(self._frac, self._dz_probe)
+                zs = K.surface_from_fraction(self._frac, self._dz_probe)
                 out[j] = (zs if zs >= 0 else 0.0) - cfg.depth
             else:
-                out[j] = C.pressure_at(p.x, p.z, self.x, self.z, self.rho, self.kind, *self._grid_args(),
+                out[j] = K.pressure_at(p.x, p.z, self.x, self.z, self.rho, self.kind, *self._grid_args(),
                                        cfg.mass, self.h, self.alpha_d, cfg.rho0, cfg.B, cfg.gamma)
         if not np.all(np.isfinite(out)):
             raise SimulationDiverged("probe reading is not finite", self._steps, self._t)
