@@ -380,6 +380,11 @@ SUBCOMMANDS: dict[str, Subcommand] = {
                         "Times the reference piston tank (6 m x 0.4 m, dp 1 cm) and still-water tanks at several "
                         "particle counts; prints particle-steps/s (median of --repeat runs), thread count and "
                         "bytes per particle, and stores the piston-tank figure for the planner's cost estimates."),
+    "replay": Subcommand("replay a measured piston record and write probes.csv, summary.json and probes.png",
+                         "wavegym.replay:configure", "wavegym.replay:run",
+                         "Drive the piston from a time-position record (checked against the scene's piston "
+                         "before anything runs) to its end, with a progress line; --measured overlays and "
+                         "scores measured probe series.  Default scene: the Kobe basin."),
     "validate": Subcommand("validation against the Kobe experiment: table5, convergence, hydrostatic, charts",
                            "wavegym.validation.cli:configure", "wavegym.validation.cli:run",
                            "Runs the reference paper's Table 5 cases per tier and dp (cached, resumable, in "

@@ -40,6 +40,7 @@ import numpy as np
 
 from .errors import SceneError
 from .motion import RecordMotion, read_record
+from .probes import ELEVATION, PRESSURE
 from .scene import Scene
 
 #: the Kobe basin scene `wavegym replay` uses when none is named and the record's name does not say its depth
@@ -203,3 +204,206 @@ class ReplayScene(Scene):
 
     def motion(self):
         return self.record.motion
+
+
+# --- the measured series ---------------------------------------------------------------------
+@dataclass
+class MeasuredSeries:
+    """Measured probe records to compare against: columns named like the scene's probes."""
+
+    path: Path
+    t: np.ndarray
+    columns: dict  # probe name -> values
+    ignored: list
+
+
+def read_measured(path, probes) -> MeasuredSeries:
+    """Read a measured-series CSV (header ``t`` then probe names, SI units, as probes.csv).
+
+    Errors name the file and the line: a first column other than ``t``, no
+    column matching a probe, a non-numeric or non-finite field, time not
+    increasing, fewer than 4 rows.
+    """
+    import csv
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except OSError as e:
+        raise SceneError(f"{path}: cannot read the measured series: {e}") from e
+    rows = [(i, r) for i, r in enumerate(csv.reader(text.splitlines()), start=1)
+            if r and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise SceneError(f"{path}: the measured series is empty")
+    line0, header = rows[0]
+    header = [h.strip() for h in header]
+    if header[0] != "t":
+        raise SceneError(f"{path}, line {line0}: the first column must be 't' (s), got {header[0]!r}")
+    names = {p.name for p in probes}
+    keep = [(j, h) for j, h in enumerate(header[1:], start=1) if h in names]
+    ignored = [h for h in header[1:] if h not in names]
+    if not keep:
+        raise SceneError(f"{path}, line {line0}: no column is named like a probe of the scene "
+                         f"({', '.join(sorted(names))}); the header has {header[1:]}")
+    data = np.empty((len(rows) - 1, len(header)))
+    for k, (lineno, r) in enumerate(rows[1:]):
+        if len(r) != len(header):
+            raise SceneError(f"{path}, line {lineno}: {len(r)} fields, the header has {len(header)}")
+        for j, s in enumerate(r):
+            try:
+                v = float(s)
+            except ValueError:
+                raise SceneError(f"{path}, line {lineno}, column {j} ({header[j]!r}): non-numeric value {s!r}") from None
+            if not math.isfinite(v):
+                raise SceneError(f"{path}, line {lineno}, column {j} ({header[j]!r}): value {s!r} is not finite")
+            data[k, j] = v
+        if k and data[k, 0] <= data[k - 1, 0]:
+            raise SceneError(f"{path}, line {lineno}: time {data[k, 0]!r} s is not after the previous row's "
+                             f"{data[k - 1, 0]!r} s")
+    if data.shape[0] < 4:
+        raise SceneError(f"{path}: only {data.shape[0]} rows, at least 4 needed")
+    return MeasuredSeries(path, data[:, 0].copy(), {h: data[:, j].copy() for j, h in keep}, ignored)
+
+
+def compare_measured(t, values, probes, measured: MeasuredSeries, windows=()) -> dict:
+    """Amplitude, phase and RMS error of the model against each measured column (steady window if known)."""
+    from .analysis import compare
+
+    windows = {w.probe: w for w in windows}
+    out = {}
+    for j, p in enumerate(probes):
+        if p.name not in measured.columns:
+            continue
+        w = windows.get(p.name)
+        entry = {"window": None if w is None else [w.t_start, w.t_end]}
+        try:
+            c = compare(t, values[:, j], measured.t, measured.columns[p.name],
+                        t_start=None if w is None else w.t_start, t_end=None if w is None else w.t_end)
+        except ValueError as e:  # NotEnoughWaves or no common window
+            entry["note"] = str(e)
+        else:
+            entry.update(dataclasses.asdict(c))
+        out[p.name] = entry
+    return out
+
+
+# --- the command ---------------------------------------------------------------------------
+def configure(p: argparse.ArgumentParser) -> None:
+    from .cli import _positive_float
+
+    p.add_argument("record", type=Path, help="the piston record: two columns, time (s) and position (m or mm)")
+    p.add_argument("--scene", default=None,
+                   help=f"scene (name or .toml) whose tank and probes to use; default: the Kobe basin, at the "
+                        f"depth the record's name gives (kobe_T.._A.._hD.DD), else {DEFAULT_REPLAY_SCENE}")
+    p.add_argument("--model", choices=("sph", "linear", "auto"), default="sph", help="model tier; default sph")
+    p.add_argument("--units", choices=("m", "mm"), default=None,
+                   help="the record's position unit (default: what its header says, else m)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder: probes.csv, summary.json, probes.png")
+    p.add_argument("--measured", type=Path, default=None, metavar="FILE",
+                   help="measured probe series (CSV: t then columns named like the probes, SI units) to "
+                        "overlay and score")
+    p.add_argument("--dp", type=_positive_float, default=None, metavar="M", help="SPH particle spacing (m)")
+    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+                   help="simulated seconds (default: to the record's end)")
+    p.add_argument("--backend", choices=("cpu", "cuda", "auto"), default="cpu", help="SPH backend; default cpu")
+    p.add_argument("--no-plot", action="store_true", help="skip probes.png")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress line")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``wavegym replay``: every input is read and checked before the model is built."""
+    import json
+
+    from .cli import RunSession
+    from .outputs import read_probes_csv, write_summary
+    from .plan import plan
+    from .scene import load_scene
+    from .theory import group_velocity
+
+    scene = load_scene(args.scene if args.scene is not None else default_scene_for(args.record))
+    record = prepare_record(args.record, scene.piston, units=args.units)
+    measured = read_measured(args.measured, scene.probes) if args.measured is not None else None
+    rs = replay_scene(scene, record)
+    p = plan(rs, model=args.model, dp=args.dp, duration=args.duration, backend=args.backend)
+    print(p.describe(), flush=True)
+    notes = list(record.notes)
+    more = length_note(record, p.duration)
+    if more:
+        notes.append(more)
+    if measured is not None and measured.ignored:
+        notes.append(f"measured columns not named like a probe are ignored: {measured.ignored}")
+    print("record: " + "\n        ".join(notes), flush=True)
+
+    session = RunSession(rs, p, args.out, plot=False, quiet=args.quiet)
+    code = session.execute()
+
+    names, t, v = read_probes_csv(session.csv_path)
+    summary = json.loads(session.summary_path.read_text(encoding="utf-8"))
+    summary["replay"] = {**record.to_dict(), "notes": notes}
+    if p.period is not None:
+        cg = float(group_velocity(p.period, scene.depth))
+        summary["arrival_times"] = {q.name: {"front": q.x / cg, "first_possible": q.x / math.sqrt(9.81 * scene.depth)}
+                                    for q in scene.probes}
+        summary["arrival_times_note"] = (f"front = x / cg at the record's period {p.period:.4g} s; first_possible = "
+                                         "x / sqrt(g h), the fastest linear wave")
+    if measured is not None:
+        summary["measured"] = {"file": str(measured.path), "ignored_columns": measured.ignored,
+                               "comparison": compare_measured(t, v, scene.probes, measured, p.steady_windows)}
+    if not args.no_plot and len(t) > 1:
+        try:
+            plot_replay(session.plot_path, record, t, v, scene.probes, measured, title=f"{scene.name}: replay of "
+                        f"{Path(record.source).name}, {p.tier} tier")
+            summary.setdefault("outputs", {})["plot"] = session.plot_path.name
+            print(f"plot:    {session.plot_path}")
+        except ImportError as e:
+            print(f"wavegym: note: no plot ({e}); pip install 'wavegym[plots]'", file=sys.stderr)
+    write_summary(session.summary_path, summary)
+    if measured is not None:
+        for name, c in summary["measured"]["comparison"].items():
+            if "amplitude_error_pct" in c:
+                print(f"measured {name}: amplitude error {c['amplitude_error_pct']:+.1f} %, phase "
+                      f"{c['phase_error_s']:+.3f} s, rmse {c['rmse']:.4g}")
+            else:
+                print(f"measured {name}: no comparison ({c.get('note')})")
+    return code
+
+
+def plot_replay(path, record: PreparedRecord, t, values, probes, measured: Optional[MeasuredSeries] = None,
+                title: str = "") -> Path:
+    """PNG: the piston record (samples and the interpolant played), then every probe with the measured overlay."""
+    from .outputs import _pyplot
+
+    plt = _pyplot()
+    n = len(probes) + 1
+    fig, axes = plt.subplots(n, 1, figsize=(10, 2.3 * n + 0.6), sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    tt = np.linspace(0.0, max(float(t[-1]), 1e-6), 4000)
+    ax.plot(tt, np.asarray(record.motion.position(tt)) * 1e3, color="k", lw=1.0, label="piston played")
+    rt, rx = record.motion.samples()
+    sel = rt <= t[-1]
+    if sel.sum() <= 400:
+        ax.plot(rt[sel], rx[sel] * 1e3, ".", color="tab:gray", ms=3, label="record samples")
+    ax.set_ylabel("piston (mm)")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    for j, (p, ax) in enumerate(zip(probes, axes[1:, 0])):
+        scale, unit = (1e3, "mm") if p.kind == ELEVATION else (1.0, "Pa")
+        ax.plot(t, values[:, j] * scale, color="tab:blue", lw=1.0, label="model")
+        if measured is not None and p.name in measured.columns:
+            ax.plot(measured.t, measured.columns[p.name] * scale, color="tab:red", lw=0.8, alpha=0.8,
+                    label="measured")
+        where = f"x = {p.x:g} m" + (f", z = {p.z:g} m" if p.kind == PRESSURE else "")
+        ax.set_ylabel(f"{'eta' if p.kind == ELEVATION else 'p'} ({unit})")
+        ax.set_title(f"{p.name} ({p.kind}, {where})", fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    axes[-1, 0].set_xlabel("t (s)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
