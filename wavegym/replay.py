@@ -11,6 +11,9 @@ before any simulation starts, and says what it had to adapt:
   impulsive start), and its stroke is checked after that shift;
 * a record starting before t = 0 is shifted to start at t = 0; one starting
   later leaves the piston at rest until its first sample;
+* the piston's velocity limit is checked on the interpolant, with a
+  :data:`VELOCITY_ALLOWANCE` for its overshoot between samples of a record
+  logged at the limit;
 * after its last sample the piston holds its last position (a record shorter
   than the run), and a run shorter than the record plays only its beginning -
   :func:`length_note` words both.
@@ -47,6 +50,9 @@ from .scene import Scene
 DEFAULT_REPLAY_SCENE = "kobe_T1.95_A33.0_h0.40"
 _KOBE_NAME = re.compile(r"kobe_T(\d+(?:\.\d+)?)_A(\d+(?:\.\d+)?)_h(\d+(?:\.\d+)?)")
 _UNIT_TOKENS = {"mm": "mm", "m": "m"}
+#: a record is refused when its interpolated piston speed exceeds the actuator's limit by more than this
+#: fraction: the cubic interpolant of a record logged at the limit overshoots it slightly between samples
+VELOCITY_ALLOWANCE = 0.02
 
 
 @dataclass
@@ -112,7 +118,7 @@ def prepare_record(record: Union[str, Path, RecordMotion], piston, units: Option
     notes: list[str] = []
     if isinstance(record, RecordMotion):
         motion, source, units_used = record, f"record {record.name!r}", None
-        if motion.max_abs_velocity() > piston.velocity_limit:
+        if motion.max_abs_velocity() > piston.velocity_limit * (1 + VELOCITY_ALLOWANCE):
             raise SceneError(f"{source}: piston velocity {motion.max_abs_velocity():.4g} m/s is beyond the "
                              f"actuator's limit {piston.velocity_limit:g} m/s")
     elif isinstance(record, (str, Path)):
@@ -126,14 +132,8 @@ def prepare_record(record: Union[str, Path, RecordMotion], piston, units: Option
             else:
                 units_used = "m"
                 notes.append("positions read in m (the header declares no unit; give units='mm' if they are mm)")
-        try:
-            # the stroke is checked below, after the shift to the record's start
-            motion = read_record(path, time_col=time_col, position_col=position_col, units=units_used,
-                                 velocity_limit=piston.velocity_limit)
-        except SceneError as e:
-            if units is None and "velocity" in str(e) and units_used == "m":
-                raise SceneError(f"{e} (positions were read in m; if the record is in mm, give units='mm')") from e
-            raise
+        # the stroke is checked below, after the shift to the record's start, then the velocity
+        motion = read_record(path, time_col=time_col, position_col=position_col, units=units_used)
     else:
         raise SceneError(f"replay must be a record file path or a RecordMotion, got {type(record).__name__} "
                          f"{record!r}")
@@ -152,12 +152,25 @@ def prepare_record(record: Union[str, Path, RecordMotion], piston, units: Option
     elif t_first > 0.0:
         notes.append(f"the record starts at t = {t_first:g} s: the piston rests until then")
     reach = motion.max_abs_position()
+    from_file = not isinstance(record, RecordMotion)
+    hint = " (positions were read in m; if the record is in mm, give units='mm')" \
+        if from_file and units is None and units_used == "m" else ""
     if reach > piston.stroke_limit:
+        if from_file and x0 == 0.0:
+            try:  # read again with the limit: the reader names the first line beyond it
+                read_record(record, time_col=time_col, position_col=position_col, units=units_used,
+                            stroke_limit=piston.stroke_limit)
+            except SceneError as e:
+                raise SceneError(f"{e}{hint}") from e
         i = int(np.argmax(np.abs(motion.x)))
-        hint = " (positions were read in m; if the record is in mm, give units='mm')" \
-            if units is None and units_used == "m" and reach > 1.0 else ""
         raise SceneError(f"{source}: sample {i} (t = {motion.t[i]:g} s) takes the piston {reach:.4g} m from its "
                          f"start, beyond the stroke limit +/-{piston.stroke_limit:g} m{hint}")
+    if from_file and motion.max_abs_velocity() > piston.velocity_limit * (1 + VELOCITY_ALLOWANCE):
+        try:  # read again with the limit: the reader names the line where the record is too fast
+            read_record(record, time_col=time_col, position_col=position_col, units=units_used,
+                        velocity_limit=piston.velocity_limit * (1 + VELOCITY_ALLOWANCE))
+        except SceneError as e:
+            raise SceneError(f"{e}{hint}") from e
     return PreparedRecord(motion=motion, source=source, units=units_used, t_first=t_first, t_last=t_last,
                           start_position=x0, sample_rate=rate, n_samples=motion.n_samples, notes=notes)
 
