@@ -18,7 +18,9 @@ Both make a regular wave of period ``period`` and steer only its height:
   and an integrator closed around a pure delay d with loop gain K is stable for
   K d < pi / 2.  With ki = ``kappa`` / (g_max d), g_max = 4 the largest possible
   dH/dA (Biesel's H/S tends to 2 in deep water), K d <= kappa; the default
-  kappa = 0.5 leaves a factor 3 of margin.  The amplitude is clipped to
+  kappa = 0.8 stays a factor 2 from the limit for any piston (on the compact
+  training scene, H/S = 1.3, K d = 0.52: about 5 % overshoot, within ~1 % of the
+  target some 25 s after the waves first reach the gauge).  The amplitude is clipped to
   [0, A_max] (anti-windup), A_max being what the actuator can follow.
 
 Both are written against time and the gauge signal only, not against an
@@ -175,7 +177,7 @@ class IntegralHeightController(_SineController):
 
     def __init__(self, period: float, depth: float, stroke_limit: float, probe_x: float,
                  velocity_limit: float | None = None, acceleration_limit: float | None = None,
-                 ramp_periods: float = 2.0, kappa: float = 0.5, n_waves: int = 2, ki: float | None = None,
+                 ramp_periods: float = 2.0, kappa: float = 0.8, n_waves: int = 2, ki: float | None = None,
                  a_start: float = 0.0):
         super().__init__(period, depth, stroke_limit, velocity_limit, acceleration_limit, ramp_periods)
         cg = float(theory.group_velocity(self.period, self.depth))

@@ -207,8 +207,8 @@ def _callbacks(cfg, out_dir: Path, eval_env):
                     if new:
                         w.writerow(["timesteps", "reward", "length", "target_height", "final_height", "wall_s"])
                     w.writerow([self.num_timesteps, f"{ep['r']:.6g}", ep["l"],
-                                f"{info.get('target', float('nan')):.6g}",
-                                f"{info.get('final_height', float('nan')):.6g}",
+                                f"{ep.get('target_height', info.get('target_height', float('nan'))):.6g}",
+                                f"{ep.get('wave_height', info.get('wave_height', float('nan'))):.6g}",
                                 f"{time.time() - self.t0:.2f}"])
             return True
 

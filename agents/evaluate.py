@@ -1,0 +1,242 @@
+"""Evaluate a trained policy and the two baselines over a set of target wave heights.
+
+    python -m agents.evaluate --run runs/agents/ppo_linear [--tier linear|sph] [--targets 0.03 0.05 ...]
+                              [--episode-seconds 40] [--controllers policy inverse_biesel integral_feedback]
+                              [--out DIR] [--tag NAME]
+    python -m agents.evaluate --config configs/agents/ppo_linear.toml --controllers inverse_biesel ...
+    python -m agents.evaluate --gap runs/.../eval_linear.json runs/.../eval_sph.json
+
+Every controller runs one episode per target in the same environment (the
+run's ``[env]`` settings, with the tier, scene and episode length given here;
+the target range, hence the observation's scaling, is the training one).  The
+achieved height is the mean zero-up-crossing height at the far gauge over the
+last four target periods (:mod:`agents.rollout`).  Writes ``TAG.csv`` (one row
+per controller and target), ``TAG.json`` (the same plus means) and ``TAG.png``
+(achieved vs target, and the gauge record of one target per controller) to
+``--out`` (default: the run folder, or runs/agents/baselines), and prints a
+Markdown table.  ``--gap`` compares two such JSON files (a policy trained on
+one tier evaluated on two) target by target.
+
+Multi-fidelity: the policy trained on the linear tier is evaluated with
+``--tier sph`` on the SPH tank of the same scene; SPH episodes cost minutes on
+two CPU cores, so keep that evaluation to a few targets.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np
+
+from agents import rollout
+from agents.baselines import IntegralHeightController, InverseBieselController, make_baseline
+from agents.train import algorithm_class, load_config, make_env
+
+CONTROLLERS = ("policy", InverseBieselController.name, IntegralHeightController.name)
+LABELS = {"policy": "policy", InverseBieselController.name: "inverse Biesel (open loop)",
+          IntegralHeightController.name: "integral feedback"}
+
+
+def load_policy(run_dir: Path | None, model_file: Path | None, algorithm: str):
+    path = model_file or (run_dir / "final_model.zip")
+    if not path.exists():
+        raise FileNotFoundError(f"no trained model at {path}")
+    return algorithm_class(algorithm).load(path, device="cpu"), path
+
+
+def make_actor(name: str, env, model=None):
+    if name == "policy":
+        return rollout.SB3Actor(model)
+    base = env.unwrapped
+    return rollout.ControllerActor(make_baseline(name, base.scene, base.target_period))
+
+
+def run_evaluation(cfg, controllers, targets, tier: str | None = None, scene: str | None = None,
+                   episode_seconds: float | None = None, model=None, seed: int = 0, log=print):
+    """{controller: rollout.evaluate(...) result} plus the env settings used."""
+    overrides = {}
+    if tier:
+        overrides["model"] = tier
+    if scene:
+        overrides["scene"] = scene
+    if episode_seconds:
+        overrides["episode_seconds"] = float(episode_seconds)
+    env = make_env(cfg, seed=seed, env_overrides=overrides)
+    base = env.unwrapped
+    settings = {"scene": base.scene.name, "tier": base.tier, "episode_seconds": base.episode_seconds,
+                "control_interval": base.control_interval, "target_period": base.target_period,
+                "particles": int(base.model.n_particles)}
+    out = {}
+    for name in controllers:
+        if name == "policy" and model is None:
+            raise ValueError("the policy needs a trained model (--run or --model-file)")
+        actor = make_actor(name, env, model)
+        t0 = time.perf_counter()
+        res = rollout.evaluate(actor, env, targets, seed=seed, keep_series=True)
+        log(f"  {name:>18s} on {settings['tier']}: mean |error| {100 * res['mean_rel_error']:.1f} % "
+            f"({time.perf_counter() - t0:.0f} s)")
+        out[name] = res
+    env.close()
+    return out, settings
+
+
+def write_results(results, settings, out_dir: Path, tag: str, meta: dict) -> dict:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for name, res in results.items():
+        for e in res["episodes"]:
+            rows.append({"controller": name, "target_m": e.target, "height_m": e.height, "error_m": e.error,
+                         "rel_error": e.rel_error, "height_std_m": e.height_std, "env_height_m": e.env_height,
+                         "reward": e.reward, "steps": e.steps, "wall_s": e.wall_s, "diverged": e.diverged or ""})
+    with (out_dir / f"{tag}.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    summary = {
+        **meta, **settings,
+        "controllers": {name: {"mean_reward": res["mean_reward"], "mean_abs_error_m": res["mean_abs_error"],
+                               "mean_rel_error": res["mean_rel_error"]} for name, res in results.items()},
+        "episodes": rows,
+    }
+    (out_dir / f"{tag}.json").write_text(json.dumps(summary, indent=1))
+    plot_results(results, settings, out_dir / f"{tag}.png")
+    return summary
+
+
+def plot_results(results, settings, png: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.5), gridspec_kw={"width_ratios": [1, 1.6]})
+    colors = {"policy": "tab:red", InverseBieselController.name: "tab:blue", IntegralHeightController.name: "tab:green"}
+    marks = {"policy": "o", InverseBieselController.name: "s", IntegralHeightController.name: "^"}
+    top = 0.0
+    for name, res in results.items():
+        tg = np.array([e.target for e in res["episodes"]])
+        h = np.array([e.height for e in res["episodes"]])
+        top = max(top, tg.max(), h.max())
+        ax.plot(tg * 1e3, h * 1e3, marks.get(name, "o"), color=colors.get(name), ms=7, mfc="none", mew=1.5,
+                label=f"{LABELS.get(name, name)}: mean |err| {100 * res['mean_rel_error']:.1f} %")
+    ax.plot([0, top * 1.1e3], [0, top * 1.1e3], "k--", lw=0.8, label="achieved = target")
+    ax.set_xlabel("target height H* (mm)")
+    ax.set_ylabel("achieved steady height H (mm)")
+    ax.set_title(f"{settings['scene']} scene, {settings['tier']} tier, {settings['episode_seconds']:g} s episodes",
+                 fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    # the gauge record for the largest target of each controller
+    for name, res in results.items():
+        e = max(res["episodes"], key=lambda e: e.target)
+        ax2.plot(e.t, e.eta * 1e3, color=colors.get(name), lw=0.9, label=LABELS.get(name, name))
+    if results:
+        e = max(next(iter(results.values()))["episodes"], key=lambda e: e.target)
+        for s in (-0.5, 0.5):
+            ax2.axhline(s * e.target * 1e3, color="0.3", lw=0.8, ls=":")
+        ax2.set_title(f"far-gauge elevation, target H* = {e.target * 1e3:.0f} mm (dotted: +/- H*/2)", fontsize=9)
+    ax2.set_xlabel("t (s)")
+    ax2.set_ylabel("eta (mm)")
+    ax2.legend(fontsize=7, loc="lower left")
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def markdown_table(summary: dict) -> str:
+    rows = summary["episodes"]
+    names = list(summary["controllers"])
+    targets = sorted({r["target_m"] for r in rows})
+    head = "| target H* (mm) | " + " | ".join(f"{LABELS.get(n, n)}: H (mm), error" for n in names) + " |"
+    lines = [head, "|" + "---|" * (len(names) + 1)]
+    for tg in targets:
+        cells = []
+        for n in names:
+            r = next((r for r in rows if r["controller"] == n and r["target_m"] == tg), None)
+            cells.append("" if r is None else f"{r['height_m'] * 1e3:.1f}, {100 * r['rel_error']:+.1f} %")
+        lines.append(f"| {tg * 1e3:.0f} | " + " | ".join(cells) + " |")
+    means = [f"mean abs {100 * summary['controllers'][n]['mean_rel_error']:.1f} %, reward "
+             f"{summary['controllers'][n]['mean_reward']:.1f}" for n in names]
+    lines.append("| **mean** | " + " | ".join(means) + " |")
+    return "\n".join(lines)
+
+
+def gap_table(a_path: Path, b_path: Path) -> str:
+    """Target by target, each controller's achieved height on two evaluations (e.g. linear vs SPH)."""
+    a = json.loads(Path(a_path).read_text())
+    b = json.loads(Path(b_path).read_text())
+    lines = [f"| controller | target H* (mm) | H on {a['tier']} (mm) | H on {b['tier']} (mm) | "
+             f"error {a['tier']} | error {b['tier']} | gap H_{b['tier']} / H_{a['tier']} - 1 |",
+             "|---|---|---|---|---|---|---|"]
+    for rb in b["episodes"]:
+        ra = next((r for r in a["episodes"] if r["controller"] == rb["controller"]
+                   and abs(r["target_m"] - rb["target_m"]) < 1e-12), None)
+        if ra is None:
+            continue
+        gap = rb["height_m"] / ra["height_m"] - 1 if ra["height_m"] > 0 else math.nan
+        lines.append(f"| {LABELS.get(rb['controller'], rb['controller'])} | {rb['target_m'] * 1e3:.0f} | "
+                     f"{ra['height_m'] * 1e3:.1f} | {rb['height_m'] * 1e3:.1f} | {100 * ra['rel_error']:+.1f} % | "
+                     f"{100 * rb['rel_error']:+.1f} % | {100 * gap:+.1f} % |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--run", type=Path, help="a training run folder (config.toml, final_model.zip)")
+    ap.add_argument("--model-file", type=Path, help="a model .zip (default: RUN/final_model.zip)")
+    ap.add_argument("--config", type=Path, help="agent config (default: RUN/config.toml)")
+    ap.add_argument("--tier", choices=("linear", "sph"), help="model tier (default: the run's)")
+    ap.add_argument("--scene", help="scene (default: the run's)")
+    ap.add_argument("--targets", type=float, nargs="+", default=None, help="target heights (m)")
+    ap.add_argument("--episode-seconds", type=float, default=None, help="episode length (default: the run's)")
+    ap.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, help="output folder")
+    ap.add_argument("--tag", help="output file stem (default: eval_TIER)")
+    ap.add_argument("--gap", nargs=2, type=Path, metavar=("A_JSON", "B_JSON"), help="compare two evaluations")
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    if args.gap:
+        print(gap_table(*args.gap))
+        return 0
+    import torch
+
+    torch.set_num_threads(args.threads)
+    cfg_path = args.config or (args.run / "config.toml" if args.run else None)
+    if cfg_path is None:
+        ap.error("give --run or --config")
+    cfg = load_config(cfg_path)
+    model = None
+    meta = {"config": str(cfg_path), "command": "python -m agents.evaluate " + " ".join(sys.argv[1:] if argv is None
+                                                                                      else argv)}
+    if "policy" in args.controllers:
+        if args.run is None and args.model_file is None:
+            ap.error("the policy needs --run or --model-file (or leave 'policy' out of --controllers)")
+        model, path = load_policy(args.run, args.model_file, cfg["run"]["algorithm"])
+        meta["model_file"] = str(path)
+        meta["algorithm"] = cfg["run"]["algorithm"]
+    targets = args.targets or cfg["run"].get("eval_targets") or [0.03, 0.05, 0.07, 0.09]
+    results, settings = run_evaluation(cfg, args.controllers, targets, tier=args.tier, scene=args.scene,
+                                       episode_seconds=args.episode_seconds, model=model, seed=args.seed)
+    out = args.out or args.run or Path("runs/agents/baselines")
+    tag = args.tag or f"eval_{settings['tier']}"
+    summary = write_results(results, settings, out, tag, meta)
+    print(f"\n{settings['scene']} scene, {settings['tier']} tier, {settings['episode_seconds']:g} s episodes, "
+          f"steady height over the last {rollout.STEADY_PERIODS:g} periods:\n")
+    print(markdown_table(summary))
+    print(f"\nwrote {out / (tag + '.csv')}, {out / (tag + '.json')}, {out / (tag + '.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
