@@ -1,0 +1,347 @@
+"""The CUDA backend against the CPU backend, in Numba's CUDA simulator.
+
+(WAVEGYM_PARITY_DEVICE=gpu runs the CUDA side on a real GPU instead, as
+benchmarks/gpu_bench.sh does.)
+
+The simulator must be switched on (NUMBA_ENABLE_CUDASIM=1) before numba.cuda
+is first imported, and the other tests of this process import numba, so the
+CUDA side runs in a subprocess: this file run as a script.  That subprocess
+builds the same tiny tank (196 particles) on both backends, compares nothing
+itself and writes every number to an npz; the tests below assert on them.
+
+Tolerances (the CUDA twin stores the rates ax, az, drho, the sound speed and
+the viscous bound in float32, everything else is float64; the CPU's pair loop
+is compiled with fastmath, so sums are not bit-identical):
+
+* sorting: permutation, cell_start and particle ids identical (integers);
+* one force evaluation on a jittered, moving state: max |difference| at most
+  1e-6 of the largest |value| for ax, az, drho and the viscous rate;
+* after the run (SYMPLECTIC_STEPS Symplectic steps, VERLET_STEPS Verlet steps,
+  moving piston): same step count and time, positions within 1e-9 m
+  (1e-7 dp), velocities within 1e-7 m/s, densities within 1e-5 kg/m^3,
+  elevation probes within 1e-9 m, pressure probes within 1e-3 Pa;
+* NaN and out-of-domain divergence: the same SimulationDiverged message.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SYMPLECTIC_STEPS = 100
+VERLET_STEPS = 30
+LONG_STEPS = 400
+
+POS_TOL = 1e-9  # m
+VEL_TOL = 1e-7  # m/s
+RHO_TOL = 1e-5  # kg/m^3
+ETA_TOL = 1e-9  # m
+P_TOL = 1e-3  # Pa
+RATE_RTOL = 1e-6  # of the largest |value|
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ------------------------------------------------------------------------------
+# the subprocess (python tests/test_gpu_parity.py OUT.npz N_SYMPLECTIC N_VERLET)
+# ------------------------------------------------------------------------------
+def _config(scheme):
+    from wavegym.probes import Probe
+    from wavegym.sph.config import SPHConfig
+
+    return SPHConfig(length=0.12, depth=0.1, dp=0.01, boundary_layers=2, wall_height=0.1, piston_travel=0.02,
+                     settle_time=0.0, output_dt=0.004, cfl=0.4, scheme=scheme,
+                     probes=(Probe("eta_6cm", "elevation", 0.06), Probe("p_bottom_6cm", "pressure", 0.06, 0.0),
+                             Probe("p_wall", "pressure", 0.11, 0.03)))
+
+
+class _Piston:
+    """x = a sin(om t) with a linear ramp over the first period."""
+
+    def __init__(self, a=0.01, period=0.1):
+        self.a, self.om, self.T = a, 2 * np.pi / period, period
+
+    def position(self, t):
+        return self.a * min(max(t, 0.0) / self.T, 1.0) * np.sin(self.om * t)
+
+    def velocity(self, t):
+        if t <= 0:
+            return 0.0
+        if t < self.T:
+            return self.a * (np.sin(self.om * t) / self.T + t / self.T * self.om * np.cos(self.om * t))
+        return self.a * self.om * np.cos(self.om * t)
+
+
+def _run_pair(scheme, n_steps, out, tag):
+    from wavegym.errors import SimulationDiverged
+    from wavegym.sph.tank import SPHTank
+
+    cfg = _config(scheme)
+    cpu = SPHTank(cfg, motion=_Piston(), cache_dir=False)
+    gpu = SPHTank(cfg, motion=_Piston(), backend="cuda", cache_dir=False)
+    out[f"{tag}_class"] = np.array(type(gpu).__name__)
+    out[f"{tag}_n"] = np.array(gpu.n_particles)
+    # the sort of the initial (build-order) layout
+    for name in ("perm", "cell_start", "pid"):
+        out[f"{tag}_sort0_{name}_cpu"] = np.array(getattr(cpu, name))
+        out[f"{tag}_sort0_{name}_gpu"] = getattr(gpu, name).copy_to_host()
+    cpu.settle()
+    gpu.settle()
+    start = cpu._snapshot()
+    if scheme == "symplectic":
+        # one force evaluation on a jittered state with velocities and density noise
+        rng = np.random.default_rng(7)
+        s = {k: v.copy() for k, v in start.items()}
+        fluid = s["kind"] == 0
+        nf = int(fluid.sum())
+        s["x"][fluid] += 0.2 * cfg.dp * rng.uniform(-1, 1, nf)
+        s["z"][fluid] += 0.2 * cfg.dp * rng.uniform(-1, 1, nf)
+        s["u"][fluid] = 0.1 * rng.standard_normal(nf)
+        s["w"][fluid] = 0.1 * rng.standard_normal(nf)
+        s["rho"] *= 1.0 + 1e-3 * rng.uniform(-1, 1, s["rho"].shape[0])
+        cpu._restore(s)
+        gpu._restore(s)
+        for name in ("perm", "cell_start", "pid"):
+            out[f"{tag}_sort1_{name}_cpu"] = np.array(getattr(cpu, name))
+            out[f"{tag}_sort1_{name}_gpu"] = getattr(gpu, name).copy_to_host()
+        cpu._interact()
+        gpu._interact()
+        for name in ("ax", "az", "drho", "visc", "p_rho", "csound"):
+            out[f"{tag}_rate_{name}_cpu"] = np.array(getattr(cpu, name))
+            out[f"{tag}_rate_{name}_gpu"] = getattr(gpu, name).copy_to_host()
+        cpu._restore(start)
+        gpu._restore(start)
+
+    c0, w0 = time.process_time(), time.perf_counter()
+    for tank, side in ((cpu, "cpu"), (gpu, "gpu")):
+        t_end = 0.0
+        while tank.steps < n_steps:
+            t_end += cfg.output_dt
+            tank.advance(t_end)
+        if side == "gpu":
+            out[f"{tag}_gpu_cpu_seconds"] = np.array(time.process_time() - c0)
+            out[f"{tag}_gpu_wall_seconds"] = np.array(time.perf_counter() - w0)
+        p = tank.particles()
+        out[f"{tag}_steps_{side}"] = np.array(tank.steps)
+        out[f"{tag}_time_{side}"] = np.array(tank.time)
+        out[f"{tag}_piston_{side}"] = np.array(tank.piston_position)
+        out[f"{tag}_probe_t_{side}"] = tank.recorder.times()
+        out[f"{tag}_probe_v_{side}"] = tank.recorder.values()
+        out[f"{tag}_leaked_{side}"] = np.array(tank.leaked)
+        out[f"{tag}_maxdens_{side}"] = np.array(tank.max_density_variation)
+        for k in ("id", "x", "z", "u", "w", "rho"):
+            out[f"{tag}_p_{k}_{side}"] = p[k]
+        c0, w0 = time.process_time(), time.perf_counter()
+    out[f"{tag}_start_x"] = start["x"][np.argsort(start["pid"])]
+    out[f"{tag}_start_z"] = start["z"][np.argsort(start["pid"])]
+
+    if scheme == "verlet":
+        # divergence: a NaN velocity, then a particle thrown out of the domain
+        snap = cpu._snapshot()
+        k_nan = int(np.flatnonzero(snap["kind"] == 0)[len(snap["kind"]) // 4])
+        for fault in ("nan", "outside"):
+            msgs = []
+            for tank in (cpu, gpu):
+                tank._restore(snap)
+                s = tank._snapshot()
+                if fault == "nan":
+                    s["u"][k_nan] = np.nan
+                else:
+                    s["x"][k_nan] = 50.0
+                for key, v in s.items():  # write without the sort, as a step would leave it
+                    arr = getattr(tank, key)
+                    if hasattr(arr, "copy_to_device"):
+                        arr.copy_to_device(v)
+                    else:
+                        arr[:] = v
+                try:
+                    tank._step(tank.time + 1.0, moving=True)
+                    msgs.append("no divergence")
+                except SimulationDiverged as e:
+                    msgs.append(f"{type(e).__name__}: {e}")
+            out[f"{tag}_diverged_{fault}"] = np.array(msgs)
+
+
+def _subprocess_main(argv):
+    sys.setswitchinterval(1e-3)  # the simulator's thread polling is cheaper with short switches
+    path, n_sym, n_ver = argv[0], int(argv[1]), int(argv[2])
+    out = {}
+    c0, w0 = time.process_time(), time.perf_counter()
+    _run_pair("symplectic", n_sym, out, "sym")
+    if n_ver > 0:
+        _run_pair("verlet", n_ver, out, "ver")
+    out["total_cpu_seconds"] = np.array(time.process_time() - c0)
+    out["total_wall_seconds"] = np.array(time.perf_counter() - w0)
+    np.savez(path, **out)
+
+
+def _run_subprocess(tmp_path_factory, n_sym, n_ver):
+    path = tmp_path_factory.mktemp("cudasim") / "parity.npz"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if os.environ.get("WAVEGYM_PARITY_DEVICE") == "gpu":  # benchmarks/gpu_bench.sh: the real device
+        env.pop("NUMBA_ENABLE_CUDASIM", None)
+    else:
+        env["NUMBA_ENABLE_CUDASIM"] = "1"
+    r = subprocess.run([sys.executable, __file__, str(path), str(n_sym), str(n_ver)], env=env, cwd=str(ROOT),
+                       capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, f"CUDA-simulator subprocess failed:\n{r.stdout[-3000:]}\n{r.stderr[-6000:]}"
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    return _run_subprocess(tmp_path_factory, SYMPLECTIC_STEPS, VERLET_STEPS)
+
+
+# ------------------------------------------------------------------------------
+# parity
+# ------------------------------------------------------------------------------
+def test_the_subprocess_ran_the_cuda_twin(sim):
+    assert str(sim["sym_class"]) == "CudaSPHTank"
+    assert 150 <= int(sim["sym_n"]) <= 300
+
+
+@pytest.mark.parametrize("which", ["sort0", "sort1"])
+def test_sort_by_cell_is_the_cpu_sort(sim, which):
+    for name in ("perm", "cell_start", "pid"):
+        a, b = sim[f"sym_{which}_{name}_cpu"], sim[f"sym_{which}_{name}_gpu"]
+        assert a.shape == b.shape
+        assert np.array_equal(a.astype(np.int64), b.astype(np.int64)), name
+    if which == "sort0":
+        # the build order is not the cell order: the sort had work to do
+        assert not np.array_equal(sim["sym_sort0_perm_cpu"], np.arange(sim["sym_sort0_perm_cpu"].shape[0]))
+    cs = sim[f"sym_{which}_cell_start_cpu"]
+    assert cs[-1] == int(sim["sym_n"]) and np.all(np.diff(cs) >= 0)
+
+
+def test_one_force_evaluation_agrees(sim):
+    for name in ("ax", "az", "drho", "visc", "p_rho", "csound"):
+        a, b = sim[f"sym_rate_{name}_cpu"], sim[f"sym_rate_{name}_gpu"].astype(np.float64)
+        scale = np.abs(a).max()
+        assert scale > 0, name  # a jittered, moving state: every term is exercised
+        err = np.abs(a - b).max() / scale
+        assert err <= RATE_RTOL, f"{name}: relative difference {err:.2e}"
+
+
+def _check_run(sim, tag, n_steps):
+    assert int(sim[f"{tag}_steps_cpu"]) == int(sim[f"{tag}_steps_gpu"]) >= n_steps
+    assert abs(float(sim[f"{tag}_time_cpu"]) - float(sim[f"{tag}_time_gpu"])) <= 1e-12
+    assert float(sim[f"{tag}_piston_cpu"]) == float(sim[f"{tag}_piston_gpu"])
+    assert np.array_equal(sim[f"{tag}_p_id_cpu"], sim[f"{tag}_p_id_gpu"])
+    # the comparison means something: the fluid moved
+    moved = np.hypot(sim[f"{tag}_p_x_cpu"] - sim[f"{tag}_start_x"], sim[f"{tag}_p_z_cpu"] - sim[f"{tag}_start_z"])
+    assert moved.max() > 1e-3
+    assert np.abs(sim[f"{tag}_p_u_cpu"]).max() > 0.05
+    assert np.abs(sim[f"{tag}_p_x_cpu"] - sim[f"{tag}_p_x_gpu"]).max() <= POS_TOL
+    assert np.abs(sim[f"{tag}_p_z_cpu"] - sim[f"{tag}_p_z_gpu"]).max() <= POS_TOL
+    assert np.abs(sim[f"{tag}_p_u_cpu"] - sim[f"{tag}_p_u_gpu"]).max() <= VEL_TOL
+    assert np.abs(sim[f"{tag}_p_w_cpu"] - sim[f"{tag}_p_w_gpu"]).max() <= VEL_TOL
+    assert np.abs(sim[f"{tag}_p_rho_cpu"] - sim[f"{tag}_p_rho_gpu"]).max() <= RHO_TOL
+    assert np.array_equal(sim[f"{tag}_probe_t_cpu"], sim[f"{tag}_probe_t_gpu"])
+    vc, vg = sim[f"{tag}_probe_v_cpu"], sim[f"{tag}_probe_v_gpu"]
+    assert vc.shape == vg.shape and vc.shape[0] >= 5
+    assert np.abs(vc[:, 0] - vg[:, 0]).max() <= ETA_TOL
+    assert np.abs(vc[:, 1:] - vg[:, 1:]).max() <= P_TOL
+    assert np.abs(vc[:, 1]).max() > 500.0  # the bottom sensor reads about rho g depth
+    assert int(sim[f"{tag}_leaked_cpu"]) == int(sim[f"{tag}_leaked_gpu"])
+    assert abs(float(sim[f"{tag}_maxdens_cpu"]) - float(sim[f"{tag}_maxdens_gpu"])) <= 1e-8
+
+
+def test_symplectic_run_agrees(sim):
+    _check_run(sim, "sym", SYMPLECTIC_STEPS)
+
+
+def test_verlet_run_agrees(sim):
+    _check_run(sim, "ver", VERLET_STEPS)
+
+
+@pytest.mark.parametrize("fault,text", [("nan", "NaN/inf in"), ("outside", "left the domain")])
+def test_divergence_is_detected_alike(sim, fault, text):
+    cpu_msg, gpu_msg = (str(m) for m in sim[f"ver_diverged_{fault}"])
+    assert cpu_msg.startswith("SimulationDiverged") and text in cpu_msg
+    assert gpu_msg == cpu_msg
+
+
+def test_simulator_runtime_is_reported(sim):
+    # not a speed claim: the simulator runs every thread in Python
+    print(f"CUDA-simulator parity run: {float(sim['total_wall_seconds']):.1f} s wall, "
+          f"{float(sim['total_cpu_seconds']):.1f} s CPU")
+    assert float(sim["total_wall_seconds"]) > 0
+
+
+@pytest.mark.slow
+def test_long_symplectic_run_agrees(tmp_path_factory):
+    long = _run_subprocess(tmp_path_factory, LONG_STEPS, 0)
+    _check_run(long, "sym", LONG_STEPS)
+
+
+# ------------------------------------------------------------------------------
+# backend selection without a GPU (this process: no simulator)
+# ------------------------------------------------------------------------------
+def _no_gpu_here():
+    if os.environ.get("NUMBA_ENABLE_CUDASIM") == "1":
+        return "the CUDA simulator is switched on in this process"
+    from wavegym.sph.backends import cuda_status
+
+    ok, _ = cuda_status()
+    return "a GPU is present" if ok else ""
+
+
+def _tiny():
+    from wavegym.sph.config import SPHConfig
+
+    return SPHConfig(length=0.12, depth=0.1, dp=0.01, settle_time=0.0)
+
+
+def test_cuda_without_gpu_is_a_clear_error():
+    why = _no_gpu_here()
+    if why:
+        pytest.skip(why)
+    from wavegym.sph.backends import BackendUnavailable
+    from wavegym.sph.tank import SPHTank
+
+    with pytest.raises(BackendUnavailable, match=r"backend='cuda' needs an NVIDIA GPU.*backend='cpu'"):
+        SPHTank(_tiny(), backend="cuda", cache_dir=False)
+    assert issubclass(BackendUnavailable, ValueError)  # the CLI reports ValueErrors as usage errors
+
+
+def test_auto_falls_back_to_the_cpu_and_says_so():
+    why = _no_gpu_here()
+    if why:
+        pytest.skip(why)
+    from wavegym.sph.tank import SPHTank
+
+    with pytest.warns(RuntimeWarning, match="running the SPH tank on the CPU"):
+        tank = SPHTank(_tiny(), backend="auto", cache_dir=False)
+    assert type(tank).__name__ == "SPHTank" and tank.backend == "cpu"
+    assert tank.n_particles > 100
+
+
+def test_unknown_backend_is_rejected():
+    from wavegym.sph.tank import SPHTank
+
+    with pytest.raises(ValueError, match="backend must be one of cpu, cuda, auto"):
+        SPHTank(_tiny(), backend="gpu", cache_dir=False)
+
+
+def test_bench_cuda_without_gpu_fails_clearly(capsys):
+    why = _no_gpu_here()
+    if why:
+        pytest.skip(why)
+    from wavegym import bench
+
+    code = bench.main(["--backend", "cuda", "--quick", "--no-record", "--steps", "1", "--repeat", "1"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "needs an NVIDIA GPU" in err and "--backend cpu" in err
+
+
+if __name__ == "__main__":
+    _subprocess_main(sys.argv[1:])
