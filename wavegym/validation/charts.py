@@ -73,11 +73,18 @@ def throughput_chart(path, rows: Sequence[dict]) -> Path:
     series: dict = {}
     for r in rows:
         key = f"{r.get('backend', 'cpu')}, {r.get('threads', '?')} thread{'s' if r.get('threads') != 1 else ''}"
+        if r.get("source"):
+            key = f"{r['source']}: {key}"
         series.setdefault(key, []).append(r)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for key, rs in sorted(series.items()):
         rs = sorted(rs, key=lambda r: r["particles"])
-        ax.plot([r["particles"] for r in rs], [r["particle_steps_per_s"] for r in rs], "o-", label=key)
+        still = [r for r in rs if r["case"].startswith("still")]
+        line, = ax.plot([r["particles"] for r in still], [r["particle_steps_per_s"] for r in still], "o-",
+                        label=key + " (line: still water)")
+        moving = [r for r in rs if not r["case"].startswith("still")]
+        ax.plot([r["particles"] for r in moving], [r["particle_steps_per_s"] for r in moving], "^",
+                color=line.get_color())
         for r in rs:
             ax.annotate(r["case"].replace("_", " "), (r["particles"], r["particle_steps_per_s"]), fontsize=6,
                         xytext=(3, 3), textcoords="offset points")

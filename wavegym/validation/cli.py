@@ -206,7 +206,8 @@ def _bench_chart(args) -> int:
     rows = []
     for p in args.bench_json:
         data = json.loads(Path(p).read_text(encoding="utf-8"))
-        rows += data if isinstance(data, list) else [data]
+        for row in (data if isinstance(data, list) else [data]):
+            rows.append(dict(row, source=Path(p).stem))
     charts.throughput_chart(args.figure, rows)
     print(f"figure: {args.figure}")
     return 0
