@@ -6,6 +6,13 @@ particle counts and for the reference piston tank (6 m x 0.4 m, dp 1 cm,
 h = 2 dp, Wendland, Symplectic, Molteni-Colagrossi delta 0.1, 3 boundary
 layers), with the thread count and the solver's memory per particle.  Each
 case runs ``repeat`` times; the median is reported.
+
+``--backend cuda`` runs the CUDA twin on the GPU over a scaling series of
+still-water tanks from ~1e5 to ~2.4e6 particles and a moving-piston tank of
+~2.4e6 particles (dp 1 mm), and reports the device and its memory per
+particle.  Without a GPU it stops with a clear message (exit status 2).
+``benchmarks/gpu_bench.sh`` runs it, and the parity tests on the real device,
+in one go.
 """
 from __future__ import annotations
 
@@ -40,11 +47,17 @@ class _Sine:
         return self.a * self.om * math.cos(self.om * t)
 
 
-def _cases(quick: bool):
+def _cases(quick: bool, backend: str = "cpu"):
     """(name, dict of SPHConfig fields, moving piston?)"""
     ref = dict(length=6.0, depth=0.4, dp=0.01, coefh=math.sqrt(2.0), diffusion="molteni", delta=0.1,
                boundary_layers=3, scheme="symplectic", cfl=0.2, alpha=0.01)
     cases = [("piston_tank_6m_dp1cm", ref, True)]
+    if backend == "cuda":
+        # scaling with particle count: ~1e5 .. 2.4e6 particles, then the target size with the piston moving
+        for dp in ((0.0025, 0.001) if quick else (0.005, 0.0025, 0.0015, 0.001)):
+            cases.append((f"still_water_6m_dp{dp * 1000:g}mm", dict(ref, dp=dp), False))
+        cases.append(("piston_tank_6m_dp1mm", dict(ref, dp=0.001), True))
+        return cases
     still_dps = (0.02, 0.01) if quick else (0.02, 0.01, 0.007)
     for dp in still_dps:
         cases.append((f"still_water_6m_dp{dp * 1000:g}mm", dict(ref, dp=dp), False))
@@ -53,7 +66,7 @@ def _cases(quick: bool):
     return cases
 
 
-def run_case(name, fields, moving, steps, repeat, backend="cpu"):
+def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=None):
     import numba
 
     from .sph.config import SPHConfig
@@ -63,13 +76,20 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu"):
     tank = SPHTank(cfg, motion=_Sine() if moving else None, backend=backend, cache_dir=False)
     tank.settle()
     # warm up (compilation, first-touch of memory) and get past the piston's start
-    tank.advance(0.02)
+    if warmup_steps is None:
+        tank.advance(0.02)
+    else:  # fine tanks take thousands of steps for 0.02 s
+        for _ in range(warmup_steps):
+            tank._step(tank.time + 1.0, moving=moving)
+    sync = getattr(tank, "synchronize", lambda: None)  # the GPU runs ahead of the host
+    sync()
     rates, secs = [], []
     for _ in range(repeat):
         s0 = tank.steps
         t0 = time.perf_counter()
         while tank.steps - s0 < steps:
             tank._step(tank.time + 1.0, moving=moving)
+        sync()
         el = time.perf_counter() - t0
         n_steps = tank.steps - s0
         secs.append(el)
@@ -90,7 +110,35 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu"):
         "force_evaluations_per_step": 2 if fields.get("scheme", "symplectic") == "symplectic" else 1,
         "bytes_per_particle": tank.memory_bytes() / tank.n_particles,
         "dt": tank.dt_last,
+        "device": _device_name(backend),
     }
+
+
+def _device_name(backend):
+    if backend != "cuda":
+        return "cpu"
+    try:
+        from numba import cuda
+
+        dev = cuda.get_current_device()
+        name = dev.name
+        return name.decode() if isinstance(name, bytes) else str(name)
+    except Exception:
+        return "unknown GPU"
+
+
+def _cuda_problem():
+    """Why the cuda backend cannot be benchmarked here, or None."""
+    from .sph.backends import cuda_status
+
+    ok, why = cuda_status()
+    if not ok:
+        return (f"--backend cuda needs an NVIDIA GPU: {why}. Run `wavegym bench --backend cpu` here, or run "
+                f"benchmarks/gpu_bench.sh on a machine with a GPU.")
+    if "simulator" in why:
+        return ("the CUDA simulator is switched on (NUMBA_ENABLE_CUDASIM=1): it runs every GPU thread in Python, "
+                "so its timings mean nothing; unset it, or use --backend cpu")
+    return None
 
 
 def _threading_layer():
@@ -113,7 +161,11 @@ def configure(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--steps", type=int, default=100, help="time steps per timed repeat (default 100)")
     ap.add_argument("--repeat", type=int, default=5, help="timed repeats per case; the median is reported")
     ap.add_argument("--quick", action="store_true", help="fewer cases")
-    ap.add_argument("--backend", default="cpu", choices=["cpu", "cuda"], help="solver backend")
+    ap.add_argument("--backend", default="cpu", choices=["cpu", "cuda"],
+                    help="solver backend; cuda times a scaling series up to ~2.4 M particles on the GPU")
+    ap.add_argument("--warmup-steps", type=int, default=None,
+                    help="warm-up steps before timing (default: 0.02 s of simulated time on the cpu, 20 steps "
+                         "on cuda)")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON list to this file")
     ap.add_argument("--no-record", action="store_true",
                     help="do not store the piston-tank figure for the planner's cost estimates")
@@ -122,15 +174,27 @@ def configure(ap: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.steps < 1 or args.repeat < 1:
         raise SystemExit("wavegym bench: --steps and --repeat must be >= 1")
+    warmup = getattr(args, "warmup_steps", None)
+    if args.backend == "cuda":
+        problem = _cuda_problem()
+        if problem:
+            print(f"wavegym bench: error: {problem}", file=sys.stderr)
+            return 2
+        if warmup is None:
+            warmup = 20
     results = []
-    for name, fields, moving in _cases(args.quick):
-        r = run_case(name, fields, moving, args.steps, args.repeat, backend=args.backend)
+    for name, fields, moving in _cases(args.quick, args.backend):
+        r = run_case(name, fields, moving, args.steps, args.repeat, backend=args.backend, warmup_steps=warmup)
         results.append(r)
         if not args.json:
-            print(f"{r['case']:32s} {r['backend']:4s} threads={r['threads']} N={r['particles']:7d} "
+            where = f"device={r['device']}" if args.backend == "cuda" else f"threads={r['threads']}"
+            print(f"{r['case']:32s} {r['backend']:4s} {where} N={r['particles']:7d} "
                   f"{r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s (median of {r['repeat']}, "
                   f"min {r['particle_steps_per_s_min'] / 1e6:.2f}, max {r['particle_steps_per_s_max'] / 1e6:.2f}) "
                   f"{r['bytes_per_particle']:.0f} B/particle", flush=True)
+    if args.backend == "cuda" and not args.json and len(results) > 1:
+        print("scaling (particles -> M particle-steps/s): " + ", ".join(
+            f"{r['particles']:,} -> {r['particle_steps_per_s'] / 1e6:.1f}" for r in results), flush=True)
     if args.json:
         print(json.dumps(results, indent=2))
     if args.out:
@@ -142,9 +206,21 @@ def run(args: argparse.Namespace) -> int:
             try:
                 f = throughput_file()
                 f.parent.mkdir(parents=True, exist_ok=True)
-                f.write_text(json.dumps({"particle_steps_per_s": ref[0]["particle_steps_per_s"],
-                                         "backend": args.backend, "threads": ref[0]["threads"],
-                                         "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}))
+                entry = {"particle_steps_per_s": ref[0]["particle_steps_per_s"],
+                         "backend": args.backend, "threads": ref[0]["threads"],
+                         "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}
+                try:  # one file for both backends: the CPU at the top, {"backends": {"cuda": {...}}}
+                    data = json.loads(f.read_text())
+                    data = data if isinstance(data, dict) else {}
+                except (OSError, ValueError):
+                    data = {}
+                if args.backend == "cpu":
+                    data.update(entry)
+                else:
+                    if not isinstance(data.get("backends"), dict):
+                        data["backends"] = {}
+                    data["backends"][args.backend] = entry
+                f.write_text(json.dumps(data))
             except OSError:
                 pass
     return 0
