@@ -61,18 +61,24 @@ celerity sqrt(g h), can have brought anything from the piston to the probe
 (``info["delay"]``), so a reward is credit for actions taken that long before:
 use a discount factor whose horizon spans that many steps.
 
-Measured costs (2 CPU cores, model ``"sph"``, 0.1 s control interval; first
-reset = settle the still water and compile, or load both from the caches;
-later reset = restore the settled state from memory):
+Measured costs, 2 CPU cores (NUMBA_NUM_THREADS=2) shared with other work (load
+average 8-9, so an idle machine is several times faster), control interval
+0.1 s; first reset = settle the still water (kernels already in Numba's disk
+cache), from disk = a new env finding the settled state in the cache, later =
+a reset of the same env (restored from memory):
 
-=================  =========  =========================  =============  ============
-scene              particles  first reset (cold / disk)  later reset    step (0.1 s)
-=================  =========  =========================  =============  ============
-default (training)  4,524     see docs/environment.md    see docs       see docs
-tiny                2,574     see docs/environment.md    see docs       see docs
-=================  =========  =========================  =============  ============
+==================  =========  ============  =========  ===========  ============
+scene, tier         particles  first reset   from disk  later reset  step (0.1 s)
+==================  =========  ============  =========  ===========  ============
+default, SPH        4,524      42 s          9 ms       7 ms         6.0 s
+tiny, SPH           2,574      2.1 s         4 ms       2 ms         1.4 s
+default, linear     0          1 ms          -          1-7 ms       0.6 ms
+tiny, linear        0          1 ms          -          1-9 ms       0.3 ms
+==================  =========  ============  =========  ===========  ============
 
-The linear tier costs about a millisecond per reset and 0.1 ms per step on any scene.
+With an empty Numba cache the first SPH reset also compiles the kernels
+(tiny: 13.7 s instead of 2.1 s).  Building the linear tier's filters takes
+about 0.15 s in the constructor.
 """
 from __future__ import annotations
 
