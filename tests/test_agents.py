@@ -1,0 +1,185 @@
+"""agents/: baselines on the linear tier, a short PPO run that must beat the untrained policy,
+config handling, checkpoint/resume, and the evaluation outputs."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+gym = pytest.importorskip("gymnasium")
+pytest.importorskip("stable_baselines3")
+torch = pytest.importorskip("torch")
+
+import wavegym  # noqa: E402,F401
+from agents import rollout  # noqa: E402
+from agents.baselines import (GaugeHeight, IntegralHeightController, InverseBieselController,  # noqa: E402
+                              actuator_amplitude_limit, biesel_amplitude, make_baseline)
+from agents.train import ConfigError, check_config, load_config, make_env, train  # noqa: E402
+from wavegym import theory  # noqa: E402
+
+PPO_CONFIG = ROOT / "configs" / "agents" / "ppo_linear.toml"
+TARGETS = [0.03, 0.06, 0.09]
+
+
+def linear_env(seconds: float):
+    return gym.make("WaveTank-v0", scene="training", model="linear", episode_seconds=seconds,
+                    target_height_range=(0.02, 0.10))
+
+
+# --- baselines ---------------------------------------------------------------------------
+def test_biesel_amplitude_inverts_the_transfer_function():
+    T, h = 1.0, 0.3
+    A = biesel_amplitude(0.05, T, h)
+    assert 2 * A * theory.biesel_piston(T, h) == pytest.approx(0.05, rel=1e-12)
+    # the compact scene's piston: vmax / omega = 0.5 / (2 pi) bounds the amplitude at T = 1 s
+    assert actuator_amplitude_limit(1.0, 0.15, 0.5, 4.0, margin=1.0) == pytest.approx(0.5 / (2 * math.pi))
+
+
+def test_gauge_height_of_a_sine_and_of_still_water():
+    g = GaugeHeight(period=1.0, n_waves=2)
+    t = np.arange(0, 10, 0.02)
+    assert g.append(t, np.zeros_like(t)) == 0.0
+    g.reset()
+    assert g.append(t, 0.02 * np.sin(2 * np.pi * t)) == pytest.approx(0.04, rel=0.01)
+
+
+def test_inverse_biesel_hits_the_target_on_the_linear_tier():
+    env = linear_env(16.0)
+    ctrl = make_baseline("inverse_biesel", env.unwrapped.scene, 1.0)
+    res = rollout.evaluate(rollout.ControllerActor(ctrl), env, TARGETS)
+    errs = [e.rel_error for e in res["episodes"]]
+    # the piston follows the commanded sine through the actuator's limits: a few % low, never high
+    assert all(-0.05 < e < 0.005 for e in errs), errs
+    assert res["mean_rel_error"] < 0.04
+
+
+def test_integral_feedback_converges_from_rest():
+    env = linear_env(45.0)
+    ctrl = make_baseline("integral_feedback", env.unwrapped.scene, 1.0)
+    assert isinstance(ctrl, IntegralHeightController) and ctrl.a_start == 0.0
+    for target in (0.03, 0.09):
+        ep = rollout.run_episode(rollout.ControllerActor(ctrl), env, target, keep_series=True)
+        errors = [abs(rollout.steady_height(ep.t, ep.eta, 1.0, t_end=te)[0] / target - 1) for te in (12, 25, 45)]
+        assert errors[0] > 0.2           # far off while the integrator winds up over the transport delay
+        assert errors[2] < 0.02          # then within 2 %
+        assert errors[2] < errors[1] < errors[0]
+        # it has found the amplitude linear theory gives, without being told the transfer function
+        assert ctrl.amplitude == pytest.approx(biesel_amplitude(target, 1.0, 0.3), rel=0.06)
+
+
+def test_baseline_refuses_negative_target_and_unknown_name():
+    env = linear_env(2.0)
+    with pytest.raises(ValueError, match="unknown baseline"):
+        make_baseline("pid", env.unwrapped.scene, 1.0)
+    with pytest.raises(ValueError, match="target height"):
+        InverseBieselController(1.0, 0.3, 0.15).reset(-0.01)
+
+
+# --- configs -------------------------------------------------------------------------------
+def test_agent_configs_load_and_are_not_scenes():
+    from wavegym.scene import list_scenes
+
+    names = sorted(p.stem for p in (ROOT / "configs" / "agents").glob("*.toml"))
+    assert names, "no agent configs shipped"
+    for n in names:
+        cfg = load_config(ROOT / "configs" / "agents" / f"{n}.toml")
+        assert cfg["run"]["algorithm"] in ("ppo", "sac")
+        assert n not in list_scenes()
+
+
+def test_config_errors_name_the_key():
+    with pytest.raises(ConfigError, match="algorithm"):
+        check_config({"run": {"algorithm": "dqn"}})
+    with pytest.raises(ConfigError, match=r"unknown \[run\] key"):
+        check_config({"run": {"algorithm": "ppo", "totl_steps": 5}})
+    cfg = check_config({"run": {"algorithm": "ppo"}, "env": {"scene": "training", "modle": "linear"}})
+    with pytest.raises(ConfigError, match="modle"):
+        make_env(cfg)
+
+
+def test_reference_clock_appends_the_phase():
+    cfg = load_config(PPO_CONFIG)
+    env = make_env(cfg, seed=0)
+    base_dim = env.unwrapped.observation_space.shape[0]
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (base_dim + 2,) and env.observation_space.contains(obs)
+    dt, T = env.unwrapped.control_interval, env.unwrapped.target_period
+    for k in range(1, 4):
+        obs, *_ = env.step(np.zeros(1, dtype=np.float32))
+        ph = 2 * np.pi * (k + 1) * dt / T
+        assert obs[-2:] == pytest.approx([math.sin(ph), math.cos(ph)], abs=1e-6)
+
+
+# --- training -------------------------------------------------------------------------------
+def _short_cfg(tmp_path, steps: int, algorithm: str = "ppo"):
+    cfg = load_config(PPO_CONFIG)
+    cfg["run"].update(total_steps=steps, checkpoint_every=steps // 2, eval_every=10 * steps, eval_targets=[],
+                      out_dir=str(tmp_path / "run"), seed=0)
+    return cfg
+
+
+def test_short_ppo_run_beats_the_untrained_policy(tmp_path):
+    """12,000 steps (100 episodes, under a minute on 2 cores) with seed 0: the deterministic policy's
+    mean episode reward on three fixed targets rises by at least 15 (of a maximum of about 100 per
+    12 s episode: the reward is 1 - |H - H*| / H* per 0.1 s step once waves can have arrived)."""
+    from stable_baselines3 import PPO
+
+    torch.manual_seed(0)
+    cfg = _short_cfg(tmp_path, 12_000)
+    env = make_env(cfg, seed=1)
+    untrained = PPO.load(_untrained(cfg, tmp_path), device="cpu")
+    before = rollout.evaluate(rollout.SB3Actor(untrained), env, TARGETS, seed=5)
+    model, out = train(cfg, progress=False)
+    after = rollout.evaluate(rollout.SB3Actor(model), env, TARGETS, seed=5)
+    assert after["mean_reward"] > before["mean_reward"] + 15.0, (before["mean_reward"], after["mean_reward"])
+    assert after["mean_rel_error"] < before["mean_rel_error"] - 0.2
+    # outputs: final model, checkpoints, episode log, learning curve
+    assert (out / "final_model.zip").exists() and (out / "learning_curve.png").exists()
+    assert sorted(p.name for p in (out / "checkpoints").glob("*.zip")) == ["ppo_12000_steps.zip", "ppo_6000_steps.zip"]
+    rows = (out / "episodes.csv").read_text().splitlines()
+    assert rows[0].startswith("timesteps,reward") and len(rows) - 1 == 100
+
+
+def _untrained(cfg, tmp_path) -> Path:
+    from agents.train import build_model
+
+    env = make_env(cfg, seed=0)
+    m = build_model(cfg, env, None)
+    path = tmp_path / "untrained.zip"
+    m.save(path)
+    return path
+
+
+def test_training_resumes_from_the_last_checkpoint(tmp_path):
+    cfg = _short_cfg(tmp_path, 1200)
+    cfg["algo"].update(n_steps=600, batch_size=120, n_epochs=1)
+    model, out = train(cfg, progress=False)
+    assert model.num_timesteps == 1200
+    model2, _ = train(cfg, total_steps=2400, progress=False)
+    assert model2.num_timesteps == 2400
+    assert (out / "checkpoints" / "ppo_1800_steps.zip").exists()
+    steps = [int(r.split(",")[0]) for r in (out / "episodes.csv").read_text().splitlines()[1:]]
+    assert steps == sorted(steps) and steps[-1] == 2400  # one log across both segments
+
+
+def test_evaluate_writes_table_and_plot(tmp_path):
+    from agents import evaluate
+
+    rc = evaluate.main(["--config", str(PPO_CONFIG), "--controllers", "inverse_biesel", "integral_feedback",
+                        "--targets", "0.04", "0.08", "--episode-seconds", "12", "--out", str(tmp_path),
+                        "--tag", "ev"])
+    assert rc == 0
+    summary = json.loads((tmp_path / "ev.json").read_text())
+    assert summary["tier"] == "linear" and len(summary["episodes"]) == 4
+    ib = [r for r in summary["episodes"] if r["controller"] == "inverse_biesel"]
+    assert all(abs(r["rel_error"]) < 0.05 for r in ib)
+    assert (tmp_path / "ev.png").stat().st_size > 10_000
+    assert "| 40 |" in evaluate.markdown_table(summary)
