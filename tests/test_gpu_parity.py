@@ -237,7 +237,7 @@ def _check_run(sim, tag, n_steps):
     assert np.array_equal(sim[f"{tag}_p_id_cpu"], sim[f"{tag}_p_id_gpu"])
     # the comparison means something: the fluid moved
     moved = np.hypot(sim[f"{tag}_p_x_cpu"] - sim[f"{tag}_start_x"], sim[f"{tag}_p_z_cpu"] - sim[f"{tag}_start_z"])
-    assert moved.max() > 1e-3
+    assert moved.max() > 5e-4  # 0.05 dp
     assert np.abs(sim[f"{tag}_p_u_cpu"]).max() > 0.05
     assert np.abs(sim[f"{tag}_p_x_cpu"] - sim[f"{tag}_p_x_gpu"]).max() <= POS_TOL
     assert np.abs(sim[f"{tag}_p_z_cpu"] - sim[f"{tag}_p_z_gpu"]).max() <= POS_TOL

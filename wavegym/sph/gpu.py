@@ -564,17 +564,30 @@ def surface_from_fraction(frac, dz):
     return C.surface_from_fraction(frac.copy_to_host(), dz)
 
 
-_out1 = None
+_scalars = None  # small device buffer for the read-outs that return one number
+
+
+def _scalar_buffer():
+    global _scalars
+    if _scalars is None:
+        _scalars = cuda.device_array(N_FLAGS, np.float64)
+    return _scalars
 
 
 def pressure_at(xp, zp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz,
                 mass, h, alpha_d, rho0, B, gamma):
-    global _out1
-    if _out1 is None:
-        _out1 = cuda.device_array(1, np.float64)
+    out = _scalar_buffer()
     _pressure_at[1, 1](xp, zp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz,
-                       mass, h, alpha_d, rho0, B, gamma, _out1)
-    return float(_out1.copy_to_host()[0])
+                       mass, h, alpha_d, rho0, B, gamma, out)
+    return float(out.copy_to_host()[0])
+
+
+def leaked_count(x, z, kind, piston_x, length):
+    flags = _scalar_buffer()
+    _reset_flags[1, 1](flags, 5, 6)
+    bl, tp = _grid(x.shape[0])
+    _leaked_count[bl, tp](x, z, kind, piston_x, length, flags)
+    return int(flags.copy_to_host()[5])
 
 
 # --------------------------------------------------------------------------
@@ -592,6 +605,7 @@ class _Kernels:
     fluid_fraction_column = staticmethod(fluid_fraction_column)
     surface_from_fraction = staticmethod(surface_from_fraction)
     pressure_at = staticmethod(pressure_at)
+    leaked_count = staticmethod(leaked_count)
 
 
 _F64 = ("x", "z", "u", "w", "rho", "x0", "z0", "u0", "w0", "r0", "p_rho", "inv_rho")
@@ -696,16 +710,6 @@ class CudaSPHTank(SPHTank):
         return self._judge_limits(f[3], f[0], f[1], f[2])
 
     # --- probes and inspection ---------------------------------------------------
-    def _leaked(self) -> int:
-        _reset_flags[1, 1](self._flags, 5, 6)
-        bl, tp = _grid(self.x.shape[0])
-        _leaked_count[bl, tp](self.x, self.z, self.kind, self._piston_x, self.config.length, self._flags)
-        return int(self._flags.copy_to_host()[5])
-
-    def _sample(self) -> None:
-        self.recorder.append(self.recorder.n * self.output_dt, self.read_probes())
-        self.leaked = self._leaked()
-
     def _snapshot(self) -> dict:
         return {k: getattr(self, k).copy_to_host() for k in _FLOAT_STATE_AND_IDS}
 

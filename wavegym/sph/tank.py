@@ -405,7 +405,7 @@ class SPHTank(WaveModel):
 
     def _sample(self) -> None:
         self.recorder.append(self.recorder.n * self.output_dt, self.read_probes())
-        self.leaked = int(C.leaked_count(self.x, self.z, self.kind, self._piston_x, self.config.length))
+        self.leaked = int(self._kernels.leaked_count(self.x, self.z, self.kind, self._piston_x, self.config.length))
 
     # --- inspection -------------------------------------------------------------
     def particles(self) -> dict:
