@@ -84,15 +84,14 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
-from typing import Any, Optional
+from typing import Optional
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from ..errors import SceneError, SimulationDiverged
-from ..motion import ControlledMotion, RecordMotion
+from ..motion import ControlledMotion
 from ..probes import ELEVATION, PRESSURE
 from ..theory import G, biesel_piston, group_velocity
 
@@ -498,10 +497,10 @@ class WaveTankEnv(gym.Env):
                           f"H = {self._height * 1e3:.1f} mm, target {self.target_height * 1e3:.1f} mm", fontsize=9)
         span = max(10.0, 3 * self.delay)
         keep = t >= t[-1] - span
-        ax_series.plot(t[keep], v[keep, self._j_eta] * 1e3, color="tab:blue", lw=1, label=f"eta {self.gauge.name}")
+        ax_series.plot(t[keep], v[keep, self._j_eta] * 1e3, color="tab:blue", lw=1, label=f"{self.gauge.name}: elevation")
         if self.sensor is not None:
             head = (v[keep, self._j_p] - self._p_static) / (self._rho * self._g) * 1e3
-            ax_series.plot(t[keep], head, color="tab:orange", lw=0.8, label=f"p / rho g {self.sensor.name}")
+            ax_series.plot(t[keep], head, color="tab:orange", lw=0.8, label=f"{self.sensor.name}: (p - rho g (h - z)) / rho g")
         for s in (-0.5, 0.5):
             ax_series.axhline(s * self.target_height * 1e3, color="tab:green", lw=0.8, ls=":")
         ax_series.axvline(self.t_open, color="0.5", lw=0.8, ls="--")
