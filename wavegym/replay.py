@@ -366,7 +366,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plot and len(t) > 1:
         try:
             plot_replay(session.plot_path, record, t, v, scene.probes, measured, title=f"{scene.name}: replay of "
-                        f"{Path(record.source).name}, {p.tier} tier")
+                        f"{Path(record.source).name}, {p.tier} tier",
+                        comparison=summary.get("measured", {}).get("comparison"))
             summary.setdefault("outputs", {})["plot"] = session.plot_path.name
             print(f"plot:    {session.plot_path}")
         except ImportError as e:
@@ -383,8 +384,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def plot_replay(path, record: PreparedRecord, t, values, probes, measured: Optional[MeasuredSeries] = None,
-                title: str = "") -> Path:
-    """PNG: the piston record (samples and the interpolant played), then every probe with the measured overlay."""
+                title: str = "", comparison: Optional[dict] = None) -> Path:
+    """PNG: the piston record (samples and the interpolant played), then every probe with the measured
+    overlay and, from ``comparison`` (:func:`compare_measured`), its error metrics in the panel title."""
     from .outputs import _pyplot
 
     plt = _pyplot()
@@ -408,7 +410,12 @@ def plot_replay(path, record: PreparedRecord, t, values, probes, measured: Optio
                     label="measured")
         where = f"x = {p.x:g} m" + (f", z = {p.z:g} m" if p.kind == PRESSURE else "")
         ax.set_ylabel(f"{'eta' if p.kind == ELEVATION else 'p'} ({unit})")
-        ax.set_title(f"{p.name} ({p.kind}, {where})", fontsize=9, loc="left")
+        c = (comparison or {}).get(p.name, {})
+        score = ""
+        if "amplitude_error_pct" in c:
+            score = (f"; vs measured: amplitude {c['amplitude_error_pct']:+.1f} %, phase {c['phase_error_s']:+.3f} s, "
+                     f"rmse {c['rmse'] * scale:.3g} {unit}")
+        ax.set_title(f"{p.name} ({p.kind}, {where}){score}", fontsize=9, loc="left")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize=8)
     axes[-1, 0].set_xlabel("t (s)")
