@@ -221,3 +221,47 @@ def test_cli_bench_chart(tmp_path):
     fig = tmp_path / "b.png"
     assert main(["validate", "bench-chart", str(src), "--figure", str(fig)]) == 0
     assert fig.stat().st_size > 10_000
+
+
+def _fake_sph_result(factor_at):
+    """An SPH-like result of a real spec, its gauge amplitudes = linear tier x factor_at(x)."""
+    from wavegym.validation.convergence import linear_reference
+
+    spec = T.CaseSpec("kobe_T1.15_A50.5_h0.40", "sph", 0.04, gauges=(2.0, 4.0, 8.0), steady_cycles=6)
+    r = {"spec": spec.to_dict(), "tier": "sph", "scene": spec.scene, "dp": 0.04, "H_over_dp": 3.3,
+         "depth_over_dp": 10.0, "wavelength": 1.8196, "particles": 9000, "wall_seconds": 10.0,
+         "cpu_seconds": 9.0, "code_version": "x", "T": 1.15, "A": 0.0505, "h": 0.4}
+    lin = linear_reference(r)
+    r["gauges"] = {n: dict(g, amplitude=g["amplitude"] * factor_at(g["x"]), mean_level=-0.001)
+                   for n, g in lin.items()}
+    r["amplitude"] = r["gauges"][T.GAUGE]["amplitude"]
+    r["mean_level"] = -0.001
+    r["exp_amplitude"] = 0.0606
+    r["error_pct"] = 100 * (r["amplitude"] / 0.0606 - 1)
+    biesel = theory.biesel_piston(1.15, 0.4) * 0.0505
+    r.update(biesel_amplitude=biesel, biesel_error_pct=100 * (biesel / 0.0606 - 1), paper_sph_error_pct=-1.0,
+             vs_biesel_pct=100 * (r["amplitude"] / biesel - 1), particle_steps=9000 * 40000.0)
+    return r
+
+
+def test_decay_rows_against_the_linear_tier():
+    from wavegym.validation.convergence import decay_markdown, decay_rows
+
+    L = 1.8196
+    r = _fake_sph_result(lambda x: 0.95 * math.exp(-0.03 * x / L))
+    (row,) = decay_rows([r])
+    assert row["x"] == [2.0, 4.0, 8.0, 24.6]
+    assert row["R0"] == pytest.approx(0.95, rel=1e-6)
+    assert row["decay_per_wavelength_pct"] == pytest.approx(100 * (1 - math.exp(-0.03)), rel=1e-5)
+    md = decay_markdown([row], command="wavegym validate convergence")
+    assert "| kobe_T1.15_A50.5_h0.40 | 40 | 3.3 |" in md and f"{row['decay_per_wavelength_pct']:.2f}" in md
+
+
+def test_error_vs_cost_chart_with_sph(tmp_path, linear_steady):
+    from wavegym.validation.charts import error_vs_cost, table5_results
+
+    r = _fake_sph_result(lambda x: 0.8)
+    only = dict(r, spec=dict(r["spec"], only_gauges=True))
+    assert table5_results([r, only]) == [r]
+    fig = error_vs_cost(tmp_path / "e.png", list(linear_steady) + [r, only])
+    assert fig.stat().st_size > 10_000
