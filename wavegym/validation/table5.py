@@ -221,6 +221,7 @@ def run_case(spec: CaseSpec, run_dir: Path, quiet: bool = True) -> dict:
     from ..outputs import read_probes_csv
     from ..plan import plan as make_plan
 
+    git = git_state()  # before the run: the code that runs is the code at its start
     scene = build_scene(spec)
     p = make_plan(scene, model=spec.model, dp=spec.dp, duration=spec.duration)
     run_dir = Path(run_dir)
@@ -288,7 +289,7 @@ def run_case(spec: CaseSpec, run_dir: Path, quiet: bool = True) -> dict:
         "planned_seconds": p.est_seconds,
         "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "run_dir": str(run_dir),
-        "git": git_state(),
+        "git": git,
     }
 
 
