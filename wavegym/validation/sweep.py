@@ -27,6 +27,11 @@ def _job(spec_dict: dict, out: str) -> dict:
     return run_cached(CaseSpec.from_dict(spec_dict), Path(out), log=lambda m: print(m, file=sys.stderr))
 
 
+def _init_worker(threads: int) -> None:
+    """Share the cores between the pool's workers (unless NUMBA_NUM_THREADS is set already)."""
+    os.environ.setdefault("NUMBA_NUM_THREADS", str(threads))
+
+
 def _report(log, i, n, r):
     if log is None:
         return
@@ -42,7 +47,8 @@ def run_sweep(specs: Sequence[CaseSpec], out, engine: str = "process", workers: 
     """Results of ``specs`` (cached or run), in their order.
 
     ``engine``: "process" (a local process pool of ``workers``, default the
-    CPU count capped by the number of cases), "serial", or "dask" (a Dask
+    CPU count capped by the number of cases, each worker's solver on
+    cpu_count // workers threads unless NUMBA_NUM_THREADS is set), "serial", or "dask" (a Dask
     distributed client at ``address``, or a LocalCluster of ``workers``
     single-threaded worker processes when no address is given).
     """
@@ -64,7 +70,9 @@ def run_sweep(specs: Sequence[CaseSpec], out, engine: str = "process", workers: 
         workers = max(1, min(workers or os.cpu_count() or 1, n))
         # spawn: a fresh interpreter per worker (no forked numba thread pools)
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(threads,)) as pool:
             futures = {pool.submit(_job, s.to_dict(), str(out)): i for i, s in enumerate(specs)}
             done = 0
             for f in as_completed(futures):
