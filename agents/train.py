@@ -9,8 +9,9 @@ The config (TOML, see configs/agents/) has four tables:
 * ``[env]``   keyword arguments of ``gymnasium.make("WaveTank-v0", ...)`` (scene,
   model tier, control interval, episode length, ...), passed as they are;
 * ``[agent]`` reference_clock (true: append the phase of a clock at the target
-  period to the observation, see agents/envs.py; default true), clock_period
-  (s; absent: each episode's target period);
+  period and the reference wave it scales to the observation, see
+  agents/envs.py; default true), clock_features (["phase", "reference"] by
+  default, or either), clock_period (s; absent: each episode's target period);
 * ``[algo]``  stable-baselines3 hyperparameters (learning_rate, n_steps, batch_size,
   gamma, ..., and net_arch for the policy network).
 
@@ -46,9 +47,9 @@ from agents import rollout
 from agents.envs import ReferenceClock, split_env_kwargs
 
 ALGORITHMS = ("ppo", "sac")
-RUN_KEYS = {"algorithm", "seed", "total_steps", "out_dir", "checkpoint_every", "eval_every", "eval_targets",
+RUN_KEYS = {"algorithm", "seed", "n_envs", "total_steps", "out_dir", "checkpoint_every", "eval_every", "eval_targets",
             "eval_episode_length"}
-AGENT_KEYS = {"reference_clock", "clock_period"}
+AGENT_KEYS = {"reference_clock", "clock_period", "clock_features"}
 TABLES = {"run", "env", "agent", "algo", "evaluate"}
 
 
@@ -85,12 +86,13 @@ def check_config(cfg: dict[str, Any], source: str = "<config>") -> dict[str, Any
         raise ConfigError(f"{source}: [run].algorithm must be one of {ALGORITHMS}, got {run.get('algorithm')!r}")
     run["algorithm"] = algo
     run.setdefault("seed", 0)
+    run.setdefault("n_envs", 1)
     run.setdefault("total_steps", 50_000)
     run.setdefault("out_dir", f"runs/agents/{Path(source).stem}")
     run.setdefault("checkpoint_every", 10_000)
     run.setdefault("eval_every", 10_000)
     run.setdefault("eval_targets", [])
-    for k in ("total_steps", "checkpoint_every", "eval_every"):
+    for k in ("n_envs", "total_steps", "checkpoint_every", "eval_every"):
         if not (isinstance(run[k], int) and run[k] > 0):
             raise ConfigError(f"{source}: [run].{k} must be a positive integer, got {run[k]!r}")
     agent.setdefault("reference_clock", True)
@@ -132,12 +134,25 @@ def make_env(cfg: dict[str, Any], seed: int | None = None, env_overrides: dict[s
     env = gym.make("WaveTank-v0", **ok)
     agent = cfg["agent"]
     if agent.get("reference_clock", True):
-        env = ReferenceClock(env, agent.get("clock_period"))
+        env = ReferenceClock(env, agent.get("clock_period"), features=agent.get("clock_features", ReferenceClock.FEATURES))
     if monitor_file is not None:
         from stable_baselines3.common.monitor import Monitor
 
         env = Monitor(env, monitor_file, override_existing=False, info_keywords=rollout.monitor_keys(env))
     return env
+
+
+def make_vec_env(cfg: dict[str, Any], out: Path, seed: int):
+    """[run].n_envs copies in one process (SB3's DummyVecEnv: the policy runs batched over them),
+    each with its own Monitor file ``env{i}.monitor.csv``; seeds seed, seed + 1, ..."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    n = int(cfg["run"]["n_envs"])
+
+    def factory(i):
+        return lambda: make_env(cfg, seed=seed + i, monitor_file=str(out / f"env{i}.monitor.csv"))
+
+    return DummyVecEnv([factory(i) for i in range(n)])
 
 
 # --- model ------------------------------------------------------------------------
@@ -248,7 +263,7 @@ def _callbacks(cfg, out_dir: Path, eval_env):
             self.next_at = (self.num_timesteps // self.every + 1) * self.every
 
     cbs = [
-        CheckpointCallback(save_freq=int(run["checkpoint_every"]), save_path=str(out_dir / "checkpoints"),
+        CheckpointCallback(save_freq=max(1, int(run["checkpoint_every"]) // int(run["n_envs"])), save_path=str(out_dir / "checkpoints"),
                            name_prefix=run["algorithm"], save_replay_buffer=run["algorithm"] == "sac"),
         EpisodeCSV(out_dir / "episodes.csv"),
         PeriodicEval(out_dir / "evaluations.csv", int(run["eval_every"]), run["eval_targets"]),
@@ -271,13 +286,15 @@ def train(cfg: dict[str, Any], out_dir: str | Path | None = None, total_steps: i
     if fresh and out.exists():
         for name in ("checkpoints", "logs"):
             shutil.rmtree(out / name, ignore_errors=True)
-        for name in ("episodes.csv", "evaluations.csv", "monitor.csv", "final_model.zip", "learning_curve.png"):
+        for name in ("episodes.csv", "evaluations.csv", "final_model.zip", "learning_curve.png"):
             (out / name).unlink(missing_ok=True)
+        for p in out.glob("*.monitor.csv"):
+            p.unlink()
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.toml").write_text(dump_toml(cfg))
 
     seed = int(run["seed"])
-    env = make_env(cfg, seed=seed, monitor_file=str(out / "monitor.csv"))
+    env = make_vec_env(cfg, out, seed)
     eval_env = make_env(cfg, seed=seed + 1)
     cls = algorithm_class(run["algorithm"])
     ckpt, done = latest_checkpoint(out)
@@ -291,7 +308,6 @@ def train(cfg: dict[str, Any], out_dir: str | Path | None = None, total_steps: i
         print(f"resuming from {ckpt} ({model.num_timesteps} steps done)", flush=True)
     else:
         model = build_model(cfg, env, out / "logs")
-        env.reset(seed=seed)
     segment = len(list((out / "logs").glob("segment_*"))) if (out / "logs").exists() else 0
     model.set_logger(configure(str(out / "logs" / f"segment_{segment}"), _logger_formats()))
     remaining = int(run["total_steps"]) - int(model.num_timesteps)

@@ -105,17 +105,22 @@ def test_config_errors_name_the_key():
         make_env(cfg)
 
 
-def test_reference_clock_appends_the_phase():
+def test_reference_clock_appends_the_phase_and_the_reference_wave():
     cfg = load_config(PPO_CONFIG)
     env = make_env(cfg, seed=0)
-    base_dim = env.unwrapped.observation_space.shape[0]
-    obs, _ = env.reset(seed=0)
-    assert obs.shape == (base_dim + 2,) and env.observation_space.contains(obs)
-    dt, T = env.unwrapped.control_interval, env.unwrapped.target_period
+    base = env.unwrapped
+    base_dim = base.observation_space.shape[0]
+    obs, _ = env.reset(seed=0, options={"target_height": 0.05})
+    assert obs.shape == (base_dim + 4,) and env.observation_space.contains(obs)
+    dt, T, r = base.control_interval, base.target_period, 0.05 / base.height_scale
+    assert r == pytest.approx(0.5)  # the config's range tops out at 0.10 m
     for k in range(1, 4):
         obs, *_ = env.step(np.zeros(1, dtype=np.float32))
         ph = 2 * np.pi * (k + 1) * dt / T
-        assert obs[-2:] == pytest.approx([math.sin(ph), math.cos(ph)], abs=1e-6)
+        s, c = math.sin(ph), math.cos(ph)
+        assert obs[-4:] == pytest.approx([s, c, r * s, r * c], abs=1e-6)
+    cfg["agent"]["clock_features"] = ["reference"]
+    assert make_env(cfg).observation_space.shape == (base_dim + 2,)
 
 
 # --- training -------------------------------------------------------------------------------
