@@ -9,8 +9,8 @@ same source: :mod:`wavegym.sph.kernels` compiled with
 
 Kernels run one thread per particle (grid-stride loops, so the same code runs
 with a handful of threads in Numba's CUDA simulator).  Sorting by cell is a
-counting sort on the device: an atomic histogram of cell ids, a three-pass
-exclusive scan into ``cell_start``, an atomic scatter into the cells' slots and
+counting sort on the device: an atomic histogram of cell ids, a two-level
+block scan into ``cell_start``, an atomic scatter into the cells' slots and
 a per-cell insertion sort of the few particles in each cell by their previous
 slot, which makes the sort stable -- the permutation is the CPU's, bit for bit,
 and runs are reproducible.
@@ -156,13 +156,19 @@ def _scan_chunks(counts, ncell, out, chunk_sums):
 
 @cuda.jit
 def _scan_chunk_sums(chunk_sums, nchunks):
-    """Exclusive scan of the chunk totals in place (one thread: a few thousand at most)."""
+    """Exclusive scan in place on one thread: the top level, a handful of totals."""
     if cuda.grid(1) == 0:
         run = 0
         for k in range(nchunks):
             v = chunk_sums[k]
             chunk_sums[k] = run
             run += v
+
+
+@cuda.jit
+def _add_offsets(a, offsets, m):
+    for c in range(cuda.grid(1), m, cuda.gridsize(1)):
+        a[c] += offsets[c // SCAN_CHUNK]
 
 
 @cuda.jit
@@ -207,6 +213,31 @@ def _gather(perm, x, z, u, w, rho, pid, kind, x2, z2, u2, w2, rho2, pid2, kind2)
         rho2[k] = rho[i]
         pid2[k] = pid[i]
         kind2[k] = kind[i]
+
+
+def scan_scratch(ncell):
+    """The three int32 scratch arrays scan_cells needs for ncell cells."""
+    n1 = (ncell + SCAN_CHUNK - 1) // SCAN_CHUNK
+    return (cuda.device_array(n1, np.int32), cuda.device_array(n1, np.int32),
+            cuda.device_array((n1 + SCAN_CHUNK - 1) // SCAN_CHUNK, np.int32))
+
+
+def scan_cells(counts, cell_start, cursor, chunk_sums, chunk_offsets, chunk_sums2, n):
+    """cell_start[c] = sum(counts[:c]) (and cursor = the same), cell_start[ncell] = n.
+
+    Two levels of block scans (SCAN_CHUNK cells per block) and a serial scan of
+    the few top-level totals: ncell up to SCAN_CHUNK^2 times a few.
+    """
+    ncell = counts.shape[0]
+    n1 = chunk_sums.shape[0]
+    n2 = chunk_sums2.shape[0]
+    _scan_chunks[n1, SCAN_TPB](counts, ncell, cell_start, chunk_sums)
+    _scan_chunks[n2, SCAN_TPB](chunk_sums, n1, chunk_offsets, chunk_sums2)
+    _scan_chunk_sums[1, 1](chunk_sums2, n2)
+    bl, tp = _grid(n1)
+    _add_offsets[bl, tp](chunk_offsets, chunk_sums2, n1)
+    bl, tp = _grid(ncell)
+    _add_chunk_offsets[bl, tp](cell_start, chunk_offsets, ncell, n, cursor)
 
 
 # --------------------------------------------------------------------------
@@ -641,7 +672,8 @@ class CudaSPHTank(SPHTank):
         self.cell_start = cuda.device_array(ncell + 1, np.int32)
         self._cursor = cuda.device_array(ncell, np.int32)
         self._counts = cuda.device_array(ncell, np.int32)
-        self._chunk_sums = cuda.device_array((ncell + SCAN_CHUNK - 1) // SCAN_CHUNK, np.int32)
+        # two-level scan: cells -> chunk totals -> totals of chunk totals (a few, scanned serially)
+        self._chunk_sums, self._chunk_offsets, self._chunk_sums2 = scan_scratch(ncell)
         self._frac = cuda.to_device(np.zeros(self._frac.shape[0]))
         self._flags = cuda.to_device(np.zeros(N_FLAGS))
         self._hflags = np.zeros(N_FLAGS)
@@ -659,11 +691,8 @@ class CudaSPHTank(SPHTank):
         bl, tp = _grid(n)
         _cell_ids[bl, tp](self.x, self.z, self.xmin, self.zmin, self.inv_cell, self.ncx, self.ncz, self.cid,
                           self._counts, self._flags)
-        nchunks = self._chunk_sums.shape[0]
-        _scan_chunks[nchunks, SCAN_TPB](self._counts, ncell, self.cell_start, self._chunk_sums)
-        _scan_chunk_sums[1, 1](self._chunk_sums, nchunks)
-        bl, tp = _grid(ncell)
-        _add_chunk_offsets[bl, tp](self.cell_start, self._chunk_sums, ncell, n, self._cursor)
+        scan_cells(self._counts, self.cell_start, self._cursor, self._chunk_sums, self._chunk_offsets,
+                   self._chunk_sums2, n)
         bl, tp = _grid(n)
         _scatter[bl, tp](self.cid, self._cursor, self.perm)
         bl, tp = _grid(ncell)
@@ -742,7 +771,8 @@ class CudaSPHTank(SPHTank):
         """Device memory of the particle and grid arrays."""
         arrays = [getattr(self, k) for k in _F64 + _F32] + [
             self.kind, self._kscratch, self.pid, self._iscratch, self.cid, self.perm, self.cell_start,
-            self._cursor, self._counts, self._chunk_sums, self._frac, self._flags]
+            self._cursor, self._counts, self._chunk_sums, self._chunk_offsets, self._chunk_sums2, self._frac,
+            self._flags]
         return int(sum(a.nbytes for a in arrays))
 
 
