@@ -204,6 +204,68 @@ def _subprocess_main(argv):
     np.savez(path, **out)
 
 
+def _kernel_signatures():
+    """Argument types of every kernel as gpu.py's wrappers launch them (Python floats
+    and ints arrive as float64 and int64)."""
+    from numba import types as T
+
+    f8, i8 = T.float64, T.int64
+    F8, F4, I8, I4, I1 = (T.Array(t, 1, "C") for t in (T.float64, T.float32, T.int64, T.int32, T.int8))
+    return {
+        "_fill_i32": (I4, i8),
+        "_reset_flags": (F8, i8, i8),
+        "_cell_ids": (F8, F8, f8, f8, f8, i8, i8, I4, I4, F8),
+        "_scan_chunks": (I4, i8, I4, I4),
+        "_scan_chunk_sums": (I4, i8),
+        "_add_offsets": (I4, I4, i8),
+        "_add_chunk_offsets": (I4, I4, i8, i8, I4),
+        "_scatter": (I4, I4, I4),
+        "_order_cells": (I4, i8, I4),
+        "_gather": (I4, F8, F8, F8, F8, F8, I8, I1, F8, F8, F8, F8, F8, I8, I1),
+        "_equation_of_state": (F8, f8, f8, f8, f8, F8, F4, F8),
+        "_interact": (F8, F8, F8, F8, F8, F8, F4, F8, I1, I4, f8, f8, f8, i8, i8, i8,
+                      f8, f8, f8, f8, f8, f8, f8, i8, f8, F4, F4, F4, F4),
+        "_step_limits": (F4, F4, F4, F8, F4, I1, f8, F8),
+        "_predictor": (F8, F8, F8, F8, F8, I1, F4, F4, F4, F8, F8, F8, F8, F8, f8, f8, f8, f8),
+        "_corrector": (F8, F8, F8, F8, F8, I1, F4, F4, F4, F8, F8, F8, F8, F8, f8, f8, f8, f8, f8, f8, f8),
+        "_verlet_kick_drift": (F8, F8, F8, F8, F8, I1, F4, F4, F4, f8, f8, f8, f8),
+        "_verlet_kick": (F8, F8, F8, I1, F8, F4, F4, F4, f8, f8, f8, f8, f8),
+        "_fluid_fraction_column": (f8, F8, F8, F8, I1, I4, f8, f8, f8, i8, i8, f8, f8, f8, f8, F8),
+        "_pressure_at": (f8, f8, F8, F8, F8, I1, I4, f8, f8, f8, i8, i8, f8, f8, f8, f8, f8, f8, F8),
+        "_leaked_count": (F8, F8, I1, f8, f8, F8),
+    }
+
+
+def _ptx_main(path):
+    """Compile every kernel for a real GPU (compute capability 8.0) without one:
+    the simulator runs Python, so only this shows that the CUDA target types and
+    lowers them.  Needs NVVM and NVRTC (the CUDA toolkit), not a driver."""
+    import types
+
+    import numba.cuda.dispatcher as dispatcher
+    from numba import cuda
+
+    from wavegym.sph import gpu
+
+    # device functions ask the (absent) current device for its compute capability
+    dispatcher.get_current_device = lambda: types.SimpleNamespace(compute_capability=(8, 0))
+    res = {}
+    for name, sig in _kernel_signatures().items():
+        try:
+            ptx, _ = cuda.compile_ptx(getattr(gpu, name).py_func, sig, cc=(8, 0))
+        except Exception as e:
+            kind = type(e).__name__
+            if kind in ("DynamicLibNotFoundError", "NvvmSupportError", "CudaSupportError", "OSError") and not res:
+                Path(path).write_text(json.dumps({"skipped": f"{kind}: {str(e)[:300]}"}))
+                return
+            res[name] = {"error": f"{kind}: {str(e)[:2000]}"}
+            continue
+        res[name] = {"ptx_chars": len(ptx), "st_f32": ptx.count("st.global.f32"),
+                     "st_f64": ptx.count("st.global.f64"), "fma_f64": ptx.count("fma.rn.f64"),
+                     "sqrt_f64": ptx.count("sqrt.rn.f64"), "atom": ptx.count("atom.")}
+    Path(path).write_text(json.dumps(res))
+
+
 def _run_subprocess(tmp_path_factory, n_sym, n_ver):
     path = tmp_path_factory.mktemp("cudasim") / "parity.npz"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -314,6 +376,27 @@ def test_long_symplectic_run_agrees(tmp_path_factory):
     _check_run(long, "sym", LONG_STEPS, loosen=10.0)
 
 
+def test_kernels_compile_for_a_real_gpu(tmp_path):
+    path = tmp_path / "ptx.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("NUMBA_ENABLE_CUDASIM", None)
+    r = subprocess.run([sys.executable, __file__, "--ptx", str(path)], env=env, cwd=str(ROOT),
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-4000:]
+    res = json.loads(path.read_text())
+    if "skipped" in res:
+        pytest.skip(f"no CUDA toolkit to compile with ({res['skipped']})")
+    failed = {k: v["error"] for k, v in res.items() if "error" in v}
+    assert not failed, failed
+    assert set(res) == set(_kernel_signatures())
+    # the interaction: float64 pair arithmetic (sqrt.rn.f64), float32 stores of ax, az, drho, visc only
+    assert res["_interact"]["sqrt_f64"] >= 1 and res["_interact"]["fma_f64"] >= 5
+    assert res["_interact"]["st_f32"] >= 4 and res["_interact"]["st_f64"] == 0
+    # the sort and the reductions really use atomics
+    for name in ("_cell_ids", "_scatter", "_step_limits", "_leaked_count"):
+        assert res[name]["atom"] >= 1, name
+
+
 # ------------------------------------------------------------------------------
 # backend selection without a GPU (this process: no simulator)
 # ------------------------------------------------------------------------------
@@ -376,4 +459,7 @@ def test_bench_cuda_without_gpu_fails_clearly(capsys):
 
 
 if __name__ == "__main__":
-    _subprocess_main(sys.argv[1:])
+    if sys.argv[1] == "--ptx":
+        _ptx_main(sys.argv[2])
+    else:
+        _subprocess_main(sys.argv[1:])
