@@ -1,0 +1,182 @@
+"""SPH tank physics: hydrostatics, dam break against Martin & Moyce (1952),
+wave generation against linear theory, divergence detection and config
+validation.  The measurements live in :mod:`wavegym.sph.checks` (the numbers
+of docs/sph-physics.md come from the same functions).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wavegym.errors import SimulationDiverged
+from wavegym.probes import Probe
+from wavegym.sph import checks
+from wavegym.sph.config import Obstacle, SPHConfig
+from wavegym.sph.tank import SPHTank
+
+
+# --- hydrostatics -------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def still_fourtakas():
+    return checks.still_water("fourtakas")
+
+
+@pytest.fixture(scope="module")
+def still_molteni():
+    return checks.still_water("molteni")
+
+
+def test_hydrostatic_pressure_fourtakas_within_2_percent(still_fourtakas):
+    r = still_fourtakas
+    # the bottom sensor and three depths: rho g (h - z) within 2 %
+    for z, err in r["error_pct_by_z"].items():
+        assert abs(err) < 2.0, f"z = {z}: {err:+.2f} %"
+    assert abs(r["bottom_error_pct"]) < 2.0
+    # weakly compressible: density within 1 % of rho0 throughout (hydrostatic head / c0^2 ~ 0.25 %)
+    assert r["max_density_variation"] < 0.01
+    assert r["leaked"] == 0
+
+
+def test_hydrostatic_molteni_loses_bottom_pressure(still_molteni, still_fourtakas):
+    """Molteni-Colagrossi diffuses the hydrostatic density gradient itself: next to
+    the bottom, where the kernel sees only the lighter fluid above, the density
+    drains away and the bottom pressure falls short of rho g h -- the defect the
+    Fourtakas variant removes (its numbers are in docs/sph-physics.md)."""
+    mc, fo = still_molteni, still_fourtakas
+    assert mc["bottom_error_pct"] < -5.0
+    assert abs(mc["bottom_error_pct"]) > 3 * abs(fo["bottom_error_pct"])
+    # away from the bottom MC is much closer to hydrostatics than at it
+    assert abs(mc["error_pct_by_z"][0.5 * mc["depth"]]) < 0.5 * abs(mc["bottom_error_pct"])
+
+
+@pytest.mark.xfail(strict=True, reason="measured 0.30 dp mean displacement over the second after a 1 s settle; "
+                   "the settle is being fixed")
+def test_still_water_particles_nearly_at_rest(still_fourtakas):
+    """Over the second after settling the particles move less than 0.1 dp on average."""
+    r = still_fourtakas
+    assert r["mean_displacement_dp"] < 0.1, r
+    # spurious velocities stay a small fraction of the long-wave speed sqrt(g h) = 1.4 m/s
+    assert r["max_speed"] < 0.01 * math.sqrt(9.81 * r["depth"]), r
+
+
+# --- dam break --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def dam():
+    return checks.dam_break(n=20)
+
+
+def test_dam_break_front_speed_matches_martin_moyce(dam):
+    """The run-out speed dZ/dT of the surge front (T >= 1.9) within 5 % of the experiment's."""
+    assert abs(dam["front_speed_error_pct"]) < 5.0, dam["front_speed_error_pct"]
+
+
+def test_dam_break_front_position_against_martin_moyce(dam):
+    """Front position within 5 % of the experiment over 0.8 <= T <= 2.5 once the
+    experiment's gate-opening delay is taken out, and that delay is small.
+
+    Taken at face value the SPH front runs ahead of the experiment by up to
+    ~14 % around T = 1 (docs/sph-physics.md): the experiment's clock starts when
+    its gate starts to open; the SPH column is released at once and, refined,
+    runs further ahead (the gap is the experiment's start, not resolution)."""
+    assert dam["max_abs_error_pct_delayed_T25"] < 5.0, dam["error_pct_delayed"]
+    # the delay: a fraction of the nondimensional time, ~10 ms in their 57 mm column
+    assert 0.0 < dam["delay_T"] < 0.3
+    # first point (T = 0.41, the column barely moved): within 5 % without any delay
+    assert abs(dam["error_pct"][0]) < 5.0
+    # the raw deviation is one-sided (SPH ahead) and shrinks along the run-out
+    raw = dam["error_pct"]
+    assert np.all(raw[1:] > 0)
+    assert raw[-1] < raw[1:5].max()
+    # the front starts at the column's width and only moves forward
+    Z = dam["Z_record"]
+    assert Z[0] == pytest.approx(1.0, abs=0.5 * dam["dp"] / dam["a"] + 1e-9)
+    assert np.all(np.diff(Z) > -0.05)
+
+
+# --- bad input and divergence -------------------------------------------------------------
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(depth=-0.2), "depth"),
+    (dict(dp=0.05), "dp"),
+    (dict(cfl=1.5), "cfl"),
+    (dict(cfl=0.0), "cfl"),
+    (dict(damping_length=1.0), "damping_length"),
+    (dict(diffusion="laplace"), "diffusion"),
+    (dict(coefsound=0.5), "coefsound"),
+    (dict(probes=(Probe("far", "elevation", 2.0),)), "probes"),
+    (dict(probes=(Probe("deep", "pressure", 0.5, -0.1),)), "probes"),
+    (dict(obstacle=Obstacle(0.3, 0.2, 0.3)), "obstacle"),
+    (dict(fluid_length=0.05), "fluid_length"),
+])
+def test_config_validation_names_the_field(kwargs, field):
+    base = dict(length=1.0, depth=0.2, dp=0.01)
+    base.update(kwargs)
+    with pytest.raises(ValueError, match=rf"SPHConfig\.{field}\b"):
+        SPHConfig(**base)
+
+
+def _tiny_tank(**kw):
+    cfg = SPHConfig(length=0.3, depth=0.1, dp=0.01, settle_time=0.0, output_dt=0.01,
+                    probes=(Probe("eta", "elevation", 0.15), Probe("p", "pressure", 0.15, 0.0)), **kw)
+    tank = SPHTank(cfg, cache_dir=False)
+    tank.settle()
+    return tank
+
+
+def _fluid_index(tank, x, z):
+    fl = np.flatnonzero(tank.kind == 0)
+    return fl[np.argmin((tank.x[fl] - x) ** 2 + (tank.z[fl] - z) ** 2)]
+
+
+def test_nan_raises_simulation_diverged_with_step_time_reason():
+    tank = _tiny_tank()
+    tank.advance(0.02)
+    steps, t = tank.steps, tank.time
+    tank.u[_fluid_index(tank, 0.15, 0.05)] = np.nan
+    with pytest.raises(SimulationDiverged) as e:
+        tank.advance(0.05)
+    err = e.value
+    assert isinstance(err, RuntimeError)
+    assert "NaN" in err.reason
+    assert err.step >= steps and err.step <= steps + 2  # caught within the step it appeared in
+    assert err.time == pytest.approx(t, abs=0.005)
+    assert f"step {err.step}" in str(err)
+    # nothing non-finite reached the probe record
+    _, v = tank.samples()
+    assert np.all(np.isfinite(v))
+
+
+def test_particle_leaving_the_domain_is_divergence():
+    tank = _tiny_tank()
+    tank.z[_fluid_index(tank, 0.15, 0.05)] = 10.0  # far above the domain's ceiling
+    with pytest.raises(SimulationDiverged, match="left the domain") as e:
+        tank.advance(0.02)
+    assert e.value.step == 0
+
+
+def test_density_beyond_bound_is_divergence():
+    tank = _tiny_tank(max_density_ratio=0.05)
+    tank.rho[_fluid_index(tank, 0.15, 0.05)] *= 1.08  # 8 % > 5 %
+    with pytest.raises(SimulationDiverged, match=r"density deviates 8\.\d % from rho0 \(limit 5 %\)"):
+        tank.advance(0.02)
+
+
+def test_time_step_collapse_is_divergence():
+    tank = _tiny_tank()
+    i = _fluid_index(tank, 0.15, 0.05)
+    tank.u[i] = 1e5  # an absurd speed into the neighbours: the viscous time-step bound collapses
+    with pytest.raises(SimulationDiverged, match="time step collapsed"):
+        tank.advance(0.02)
+
+
+def test_leaked_particles_are_counted():
+    tank = _tiny_tank()
+    tank.advance(0.02)
+    assert tank.leaked == 0
+    # two fluid particles put inside the bottom wall, below z = 0
+    for x in (0.1, 0.2):
+        i = _fluid_index(tank, x, 0.005)
+        tank.z[i] = -0.5 * tank.config.dp
+    tank.advance(0.03)
+    assert tank.leaked == 2

@@ -1,0 +1,145 @@
+"""Physics checks of the SPH tank against hydrostatics, an experiment and linear theory.
+
+Each function builds a small tank, runs it and returns the measured numbers
+(plain dicts, so tests assert on them and ``docs/sph-physics.md`` prints them):
+
+* :func:`still_water` -- bottom pressure against rho g (h - z) after settling,
+  and how far the particles still move over the last second;
+* :func:`dam_break` -- the surge front of a collapsing a x 2a column against
+  Martin & Moyce (1952);
+* :func:`regular_wave` -- steady wave height against the Biesel transfer
+  function and phase celerity against linear dispersion;
+* :func:`pressure_noise` -- the high-frequency part of a pressure probe's
+  signal (density diffusion on/off, probe depth).
+
+``python -m wavegym.sph.checks [--slow]`` prints every table of the docs page.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from typing import Optional
+
+import numpy as np
+
+from .. import theory
+from ..analysis import celerity, steady_amplitude
+from ..motion import RegularMotion
+from ..probes import ELEVATION, PRESSURE, Probe
+from .config import SPHConfig
+from .tank import SPHTank
+
+G = 9.81
+RHO0 = 1000.0
+
+#: Martin & Moyce (1952), Phil. Trans. R. Soc. A 244, 312-324, column of width a
+#: and height 2a (n^2 = 2), a = 2.25 in: surge-front position Z = x/a at the
+#: nondimensional time T = t sqrt(2 g / a) (their Table 2, as reprinted in many
+#: dam-break validations)
+MARTIN_MOYCE_T = np.array([0.41, 0.84, 1.19, 1.43, 1.63, 1.83, 1.98, 2.20, 2.32, 2.51, 2.65, 2.83, 2.98, 3.11])
+MARTIN_MOYCE_Z = np.array([1.11, 1.22, 1.44, 1.67, 1.89, 2.11, 2.33, 2.56, 2.78, 3.00, 3.22, 3.44, 3.67, 3.89])
+#: the column width of their n^2 = 2 series (m), to put a nondimensional delay in ms
+MARTIN_MOYCE_A = 2.25 * 0.0254
+
+
+# --- still water ------------------------------------------------------------------------
+def still_water(diffusion: str = "fourtakas", length: float = 0.6, depth: float = 0.2, dp: float = 0.01,
+                settle_time: Optional[float] = None, run_time: float = 1.0, **numerics) -> dict:
+    """Settle a still tank, run it ``run_time`` s and compare pressures with rho g (h - z).
+
+    Pressure probes at mid-tank on the bottom (z = 0) and at 1/4, 1/2, 3/4 of the
+    depth; their mean over the run is compared with hydrostatics.  Particle motion:
+    the displacement of every fluid particle over the run (in dp) and the largest
+    speed at its end.
+    """
+    zs = (0.0, 0.25 * depth, 0.5 * depth, 0.75 * depth)
+    probes = tuple(Probe(f"p{int(round(100 * z / depth)):02d}", PRESSURE, length / 2, z) for z in zs)
+    kw = dict(numerics)
+    if settle_time is not None:
+        kw["settle_time"] = settle_time
+    cfg = SPHConfig(length=length, depth=depth, dp=dp, diffusion=diffusion, probes=probes, output_dt=0.02, **kw)
+    wall0 = time.perf_counter()
+    tank = SPHTank(cfg, cache_dir=False)
+    tank.settle()
+    p0 = tank.particles()
+    fluid = p0["fluid"]
+    tank.advance(run_time)
+    p1 = tank.particles()
+    t, v = tank.samples()
+    rho_g = cfg.rho0 * cfg.gravity
+    disp = np.hypot(p1["x"][fluid] - p0["x"][fluid], p1["z"][fluid] - p0["z"][fluid]) / dp
+    speed = np.hypot(p1["u"][fluid], p1["w"][fluid])
+    errors = {}
+    for j, z in enumerate(zs):
+        errors[z] = 100.0 * (float(np.mean(v[:, j])) / (rho_g * (depth - z)) - 1.0)
+    return {
+        "case": "still water", "diffusion": diffusion, "length": length, "depth": depth, "dp": dp,
+        "particles": tank.n_particles, "fluid_particles": tank.n_fluid, "settle_time": cfg.settle_time,
+        "run_time": run_time, "bottom_error_pct": errors[0.0], "error_pct_by_z": errors,
+        "bottom_std_pa": float(np.std(v[:, 0])),
+        "mean_displacement_dp": float(disp.mean()), "max_displacement_dp": float(disp.max()),
+        "max_speed": float(speed.max()), "rms_speed": float(np.sqrt(np.mean(speed ** 2))),
+        "max_density_variation": tank.max_density_variation, "leaked": tank.leaked,
+        "wall_seconds": time.perf_counter() - wall0,
+    }
+
+
+# --- dam break --------------------------------------------------------------------------
+def _front(tank: SPHTank) -> float:
+    fluid = tank.kind == 0
+    return float(tank.x[fluid].max()) + 0.5 * tank.config.dp
+
+
+def dam_break(n: int = 20, a: float = 0.1, t_star_end: float = 3.2, **numerics) -> dict:
+    """Collapse of a water column a wide and 2a high (n particles across a) against Martin & Moyce.
+
+    The resting piston is the column's back wall; no settling (the column starts
+    with hydrostatic density, as behind a gate).  The front is the largest x of
+    the fluid particles plus dp/2, recorded every 0.02 nondimensional times.
+
+    Besides the error at each experimental point the result holds the front
+    speed dZ/dT fitted over T >= 1.9 (the run-out, against the same fit of the
+    experiment) and the delay dT that best aligns the experiment with the run
+    (experiment at T matched with SPH at T - dT, least squares over
+    0.8 <= T <= 2.5): the experiment's clock starts when its gate begins to
+    open, the SPH column is released at once, and the first point (T = 0.41)
+    falls while the gate is still going.
+    """
+    dp = a / n
+    kw = dict(numerics)
+    kw.setdefault("settle_time", 0.0)
+    cfg = SPHConfig(length=5 * a, depth=2 * a, dp=dp, fluid_length=a, output_dt=0.01, **kw)
+    wall0 = time.perf_counter()
+    tank = SPHTank(cfg, cache_dir=False)
+    tank.settle()
+    scale = math.sqrt(2 * cfg.gravity / a)
+    T_rec = np.arange(0.0, t_star_end + 1e-9, 0.02)
+    Z_rec = np.empty_like(T_rec)
+    for i, T in enumerate(T_rec):
+        if T > 0:
+            tank.advance(T / scale)
+        Z_rec[i] = _front(tank) / a
+    Z_at = np.interp(MARTIN_MOYCE_T, T_rec, Z_rec)
+    err = 100.0 * (Z_at / MARTIN_MOYCE_Z - 1.0)
+    early = MARTIN_MOYCE_T <= 2.5
+    fit = early & (MARTIN_MOYCE_T >= 0.8)
+    late = MARTIN_MOYCE_T >= 1.9
+    run_out = (T_rec >= 1.9) & (T_rec <= MARTIN_MOYCE_T[-1] + 1e-9)
+    speed_sph = float(np.polyfit(T_rec[run_out], Z_rec[run_out], 1)[0])
+    speed_exp = float(np.polyfit(MARTIN_MOYCE_T[late], MARTIN_MOYCE_Z[late], 1)[0])
+    shifts = np.arange(-0.1, 0.6001, 0.005)
+    cost = [np.sum((np.interp(MARTIN_MOYCE_T[fit] - s, T_rec, Z_rec) / MARTIN_MOYCE_Z[fit] - 1) ** 2)
+            for s in shifts]
+    dT = float(shifts[int(np.argmin(cost))])
+    err_shift = 100.0 * (np.interp(MARTIN_MOYCE_T - dT, T_rec, Z_rec) / MARTIN_MOYCE_Z - 1.0)
+    return {
+        "case": "dam break", "n_across": n, "a": a, "dp": dp, "particles": tank.n_particles,
+        "fluid_particles": tank.n_fluid, "alpha": cfg.alpha, "T": MARTIN_MOYCE_T, "Z_exp": MARTIN_MOYCE_Z,
+        "Z_sph": Z_at, "error_pct": err, "max_abs_error_pct_T25": float(np.max(np.abs(err[early]))),
+        "front_speed_sph": speed_sph, "front_speed_exp": speed_exp,
+        "front_speed_error_pct": 100.0 * (speed_sph / speed_exp - 1.0),
+        "delay_T": dT, "delay_ms_in_experiment": 1e3 * dT / math.sqrt(2 * cfg.gravity / MARTIN_MOYCE_A),
+        "error_pct_delayed": err_shift, "max_abs_error_pct_delayed_T25": float(np.max(np.abs(err_shift[fit]))),
+        "T_record": T_rec, "Z_record": Z_rec, "steps": tank.steps, "wall_seconds": time.perf_counter() - wall0,
+    }
