@@ -87,6 +87,8 @@ class SPHTank(WaveModel):
         super().__init__(config.probes, config.depth, config.output_dt)
         if backend not in ("cpu", "cuda", "auto"):
             raise ValueError(f"backend must be one of cpu, cuda, auto, got {backend!r}")
+        if backend == "cuda" and self._backend_name != "cuda":
+            raise ValueError(f"{type(self).__name__} runs on the CPU; backend='cuda' is SPHTank(...)'s CudaSPHTank")
         self.config = cfg = config
         self.backend = self._backend_name
         self.cache_dir = None if cache_dir is False else Path(cache_dir) if cache_dir else default_cache_dir()
