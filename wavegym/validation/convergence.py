@@ -109,7 +109,12 @@ def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
               "| mean level at 24.6 m (mm) | SPH/linear at first gauge | decay per wavelength % | holds (90 %) to |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        hold = "-" if r["hold_wavelengths"] is None else f"{r['hold_wavelengths']:.1f} L = {r['hold_m']:.1f} m"
+        if r["hold_wavelengths"] is None:
+            hold = "-"
+        elif r["hold_wavelengths"] == 0.0:
+            hold = "below 90 % from the piston on"
+        else:
+            hold = f"{r['hold_wavelengths']:.1f} L = {r['hold_m']:.1f} m"
         lines.append("| " + " | ".join([
             r["scene"], f"{r['dp'] * 1e3:g}", _f(r["H_over_dp"]), _f(r["depth_over_dp"]), f"{r['particles']:,}",
             _f(r["cpu_seconds"], 0), _f(r["amp_last_mm"]), _f(r["error_pct"]), _f(r["mean_level_last_mm"], 2),
@@ -156,7 +161,7 @@ def plot_decay(path, out) -> Path:
     ax.axhline(HOLD_RATIO, color="0.5", lw=0.8, ls="--")
     ax.set_xlabel("distance from the piston x / L (wavelengths)")
     ax.set_ylabel("steady amplitude, SPH / linear tier")
-    ax.set_title("Wave decay along the tank (Kobe T = 1.15 s, h = 0.4 m)")
+    ax.set_title("Wave decay along the tank: SPH against the linear tier (no damping)")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
