@@ -227,6 +227,7 @@ def run_case(spec: CaseSpec, run_dir: Path, quiet: bool = True) -> dict:
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     log = io.StringIO()
+    log.write(p.describe() + "\n")
     cpu0, wall0 = time.process_time(), time.perf_counter()
     with contextlib.redirect_stdout(log):
         code = RunSession(scene, p, run_dir, plot=False, quiet=quiet).execute()
