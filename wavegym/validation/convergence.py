@@ -95,6 +95,75 @@ def decay_rows(results: Sequence[dict]) -> list[dict]:
     return rows
 
 
+def drift_rows(results: Sequence[dict], window_periods: float = 4.0) -> list[dict]:
+    """Steady amplitude and mean level in successive windows of ``window_periods`` periods at the
+    first gauge of each SPH run with extra gauges (from its probes.csv), against the linear tier over
+    the same windows; and the bottom pressure sensor's mean over the first and last 2 s, if any."""
+    from ..analysis import NotEnoughWaves, steady_amplitude
+    from ..models.linear import LinearTank
+    from ..outputs import read_probes_csv
+
+    rows = []
+    for r in results:
+        if r.get("tier") != "sph" or not r.get("spec", {}).get("gauges"):
+            continue
+        path = Path(r["run_dir"]) / "probes.csv"
+        if not path.is_file():
+            continue
+        names, t, v = read_probes_csv(path)
+        spec = CaseSpec.from_dict(r["spec"])
+        scene = build_scene(spec)
+        first = min((g for g in r["gauges"].items()), key=lambda kv: kv[1]["x"])
+        name, x = first[0], first[1]["x"]
+        lin = LinearTank(scene.probes, scene.depth, output_dt=scene.output.dt, motion=scene.motion())
+        lin.advance(float(t[-1]))
+        tl, vl = lin.samples()
+        jl = [p.name for p in scene.probes].index(name)
+        j = names.index(name)
+        T_ = r["T"]
+        t0 = first[1].get("t_start") or 0.0
+        windows = []
+        while t0 + window_periods * T_ <= t[-1] + 1e-9:
+            t1 = t0 + window_periods * T_
+            try:
+                a = steady_amplitude(t, v[:, j], t0, t1)
+                al = steady_amplitude(tl, vl[:, jl], t0, t1)
+                windows.append({"t_start": t0, "t_end": t1, "amplitude": a.amplitude,
+                                "linear_amplitude": al.amplitude, "ratio": a.amplitude / al.amplitude,
+                                "mean_level": a.mean_level})
+            except NotEnoughWaves:
+                pass
+            t0 = t1
+        row = {"scene": r["scene"], "dp": r["dp"], "gauge": name, "x": x, "windows": windows}
+        if "p_bottom" in names:
+            jp = names.index("p_bottom")
+            row["p_bottom_first_2s"] = float(np.mean(v[t <= 2.0, jp]))
+            row["p_bottom_last_2s"] = float(np.mean(v[t >= t[-1] - 2.0, jp]))
+            row["p_hydrostatic"] = 1000.0 * 9.81 * r["h"]
+        rows.append(row)
+    rows.sort(key=lambda d: (d["scene"], -d["dp"]))
+    return rows
+
+
+def drift_markdown(rows: Sequence[dict]) -> str:
+    lines = ["Drift in time at the first gauge (windows of 4 periods; SPH/linear over the same window, mean level):", "",
+             "| case | dp (mm) | gauge | window (s) | SPH (mm) | linear (mm) | SPH/linear | mean level (mm) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for w in r["windows"]:
+            lines.append(f"| {r['scene']} | {r['dp'] * 1e3:g} | {r['gauge']} (x = {r['x']:g} m) | "
+                         f"{w['t_start']:.1f}-{w['t_end']:.1f} | {w['amplitude'] * 1e3:.1f} | "
+                         f"{w['linear_amplitude'] * 1e3:.1f} | {w['ratio']:.3f} | {w['mean_level'] * 1e3:.1f} |")
+    with_p = [r for r in rows if "p_bottom_first_2s" in r]
+    if with_p:
+        lines += ["", "Bottom pressure sensor at 24.6 m (mean of the first and last 2 s; still water is rho g h):", "",
+                  "| case | dp (mm) | first 2 s (Pa) | last 2 s (Pa) | rho g h (Pa) |", "|---|---|---|---|---|"]
+        for r in with_p:
+            lines.append(f"| {r['scene']} | {r['dp'] * 1e3:g} | {r['p_bottom_first_2s']:.0f} | "
+                         f"{r['p_bottom_last_2s']:.0f} | {r['p_hydrostatic']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def decay_table(out) -> list[dict]:
     return decay_rows(CaseCache(Path(out) / "cache").entries())
 
@@ -130,7 +199,11 @@ def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
 def write_decay(out, rows: Sequence[dict], command: str = "") -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "convergence.md").write_text(decay_markdown(rows, command), encoding="utf-8")
+    text = decay_markdown(rows, command)
+    drift = drift_rows(CaseCache(out / "cache").entries())
+    if drift:
+        text += "\n" + drift_markdown(drift)
+    (out / "convergence.md").write_text(text, encoding="utf-8")
     with (out / "convergence.csv").open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(["scene", "dp_mm", "H_over_dp", "depth_over_dp", "x_m", "x_over_L", "amplitude_mm",
