@@ -25,7 +25,7 @@ def still_fourtakas():
 
 @pytest.fixture(scope="module")
 def still_molteni():
-    return checks.still_water("molteni")
+    return checks.still_water("molteni", run_time=1.0)
 
 
 def test_hydrostatic_pressure_fourtakas_within_2_percent(still_fourtakas):
@@ -51,10 +51,11 @@ def test_hydrostatic_molteni_loses_bottom_pressure(still_molteni, still_fourtaka
     assert abs(mc["error_pct_by_z"][0.5 * mc["depth"]]) < 0.5 * abs(mc["bottom_error_pct"])
 
 
-@pytest.mark.xfail(strict=True, reason="measured 0.30 dp mean displacement over the second after a 1 s settle; "
-                   "the settle is being fixed")
 def test_still_water_particles_nearly_at_rest(still_fourtakas):
-    """Over the second after settling the particles move less than 0.1 dp on average."""
+    """Over the last second of a 2 s still run the particles move less than 0.1 dp on average.
+
+    (Measured 0.096 dp with the 2 s settle; the former 1 s settle ended while
+    the initial lattice was still rearranging and left 0.30 dp.)"""
     r = still_fourtakas
     assert r["mean_displacement_dp"] < 0.1, r
     # spurious velocities stay a small fraction of the long-wave speed sqrt(g h) = 1.4 m/s

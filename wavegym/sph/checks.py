@@ -45,13 +45,13 @@ MARTIN_MOYCE_A = 2.25 * 0.0254
 
 # --- still water ------------------------------------------------------------------------
 def still_water(diffusion: str = "fourtakas", length: float = 0.6, depth: float = 0.2, dp: float = 0.01,
-                settle_time: Optional[float] = None, run_time: float = 1.0, **numerics) -> dict:
+                settle_time: Optional[float] = None, run_time: float = 2.0, **numerics) -> dict:
     """Settle a still tank, run it ``run_time`` s and compare pressures with rho g (h - z).
 
     Pressure probes at mid-tank on the bottom (z = 0) and at 1/4, 1/2, 3/4 of the
-    depth; their mean over the run is compared with hydrostatics.  Particle motion:
-    the displacement of every fluid particle over the run (in dp) and the largest
-    speed at its end.
+    depth; their mean over the last second of the run is compared with
+    hydrostatics.  Particle motion: the displacement of every fluid particle over
+    the last second (in dp) and the largest and rms speed at the end.
     """
     zs = (0.0, 0.25 * depth, 0.5 * depth, 0.75 * depth)
     probes = tuple(Probe(f"p{int(round(100 * z / depth)):02d}", PRESSURE, length / 2, z) for z in zs)
@@ -62,6 +62,8 @@ def still_water(diffusion: str = "fourtakas", length: float = 0.6, depth: float 
     wall0 = time.perf_counter()
     tank = SPHTank(cfg, cache_dir=False)
     tank.settle()
+    last = min(1.0, run_time)
+    tank.advance(run_time - last)
     p0 = tank.particles()
     fluid = p0["fluid"]
     tank.advance(run_time)
@@ -71,13 +73,14 @@ def still_water(diffusion: str = "fourtakas", length: float = 0.6, depth: float 
     disp = np.hypot(p1["x"][fluid] - p0["x"][fluid], p1["z"][fluid] - p0["z"][fluid]) / dp
     speed = np.hypot(p1["u"][fluid], p1["w"][fluid])
     errors = {}
+    late = t >= run_time - last - 1e-9
     for j, z in enumerate(zs):
-        errors[z] = 100.0 * (float(np.mean(v[:, j])) / (rho_g * (depth - z)) - 1.0)
+        errors[z] = 100.0 * (float(np.mean(v[late, j])) / (rho_g * (depth - z)) - 1.0)
     return {
         "case": "still water", "diffusion": diffusion, "length": length, "depth": depth, "dp": dp,
         "particles": tank.n_particles, "fluid_particles": tank.n_fluid, "settle_time": cfg.settle_time,
         "run_time": run_time, "bottom_error_pct": errors[0.0], "error_pct_by_z": errors,
-        "bottom_std_pa": float(np.std(v[:, 0])),
+        "bottom_std_pa": float(np.std(v[late, 0])),
         "mean_displacement_dp": float(disp.mean()), "max_displacement_dp": float(disp.max()),
         "max_speed": float(speed.max()), "rms_speed": float(np.sqrt(np.mean(speed ** 2))),
         "max_density_variation": tank.max_density_variation, "leaked": tank.leaked,
@@ -142,4 +145,51 @@ def dam_break(n: int = 20, a: float = 0.1, t_star_end: float = 3.2, **numerics) 
         "delay_T": dT, "delay_ms_in_experiment": 1e3 * dT / math.sqrt(2 * cfg.gravity / MARTIN_MOYCE_A),
         "error_pct_delayed": err_shift, "max_abs_error_pct_delayed_T25": float(np.max(np.abs(err_shift[fit]))),
         "T_record": T_rec, "Z_record": Z_rec, "steps": tank.steps, "wall_seconds": time.perf_counter() - wall0,
+    }
+
+
+# --- regular waves ------------------------------------------------------------------------
+def regular_wave(period: float = 0.9, depth: float = 0.2, steepness: float = 0.02, dp: float = 0.01,
+                 ramp_periods: float = 2.0, steady_periods: float = 4.0, **numerics) -> dict:
+    """A regular wave in a short tank against first-order wave-maker theory.
+
+    Gauges at 1.5 and 2 linear wavelengths L from the piston; undamped water to
+    2.5 L, then a damping zone of one L.  The piston amplitude is the Biesel
+    stroke for the target height H = steepness * L.  The steady window at each
+    gauge starts 2 periods after the ramp and the group-velocity front and holds
+    ``steady_periods`` periods.  Height: 2 x the steady amplitude at 2 L against
+    H; celerity: zero-up-crossing lag between the gauges against L / T.
+    """
+    L = float(theory.wavelength(period, depth))
+    cg = float(theory.group_velocity(period, depth))
+    H = steepness * L
+    stroke = H / 2 / float(theory.biesel_piston(period, depth))
+    xa, xb = 1.5 * L, 2.0 * L
+    probes = (Probe("eta_a", ELEVATION, xa), Probe("eta_b", ELEVATION, xb))
+    cfg = SPHConfig(length=3.5 * L, depth=depth, dp=dp, damping_length=L, probes=probes,
+                    output_dt=period / 50, **numerics)
+    ramp = ramp_periods * period
+    t_end = ramp + xb / cg + (2.0 + steady_periods) * period
+    wall0 = time.perf_counter()
+    tank = SPHTank(cfg, motion=RegularMotion(period, stroke, ramp_time=ramp), cache_dir=False)
+    tank.settle()
+    tank.advance(t_end)
+    t, v = tank.samples()
+    t0b = ramp + xb / cg + 2.0 * period
+    t0a = ramp + xa / cg + 2.0 * period
+    amp_b = steady_amplitude(t, v[:, 1], t0b)
+    amp_a = steady_amplitude(t, v[:, 0], t0a)
+    c_lin = L / period
+    cel = celerity(t, v[:, 0], v[:, 1], xb - xa, t_start=t0b - 0.5 * period, c_guess=c_lin)
+    return {
+        "case": "regular wave", "period": period, "depth": depth, "kh": 2 * math.pi / L * depth,
+        "wavelength": L, "H_target": H, "stroke": stroke, "dp": dp, "H_per_dp": H / dp,
+        "particles": tank.n_particles, "fluid_particles": tank.n_fluid,
+        "H_at_2L": 2 * amp_b.amplitude, "H_at_1.5L": 2 * amp_a.amplitude,
+        "height_error_pct": 100.0 * (2 * amp_b.amplitude / H - 1.0),
+        "height_error_pct_1.5L": 100.0 * (2 * amp_a.amplitude / H - 1.0),
+        "mean_level_2L": amp_b.mean_level, "waves": amp_b.n_waves, "period_measured": amp_b.period,
+        "celerity": cel.c, "celerity_linear": c_lin, "celerity_error_pct": 100.0 * (cel.c / c_lin - 1.0),
+        "max_density_variation": tank.max_density_variation, "leaked": tank.leaked,
+        "steps": tank.steps, "t_end": t_end, "wall_seconds": time.perf_counter() - wall0,
     }

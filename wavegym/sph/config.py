@@ -54,10 +54,16 @@ class SPHConfig:
     fluid_length: Optional[float] = None
     boundary_layers: int = 3
     output_dt: float = 0.02
-    settle_time: float = 1.0
+    #: the initial square lattice is unstable: under the hydrostatic load it
+    #: rearranges, from the bottom up, 0.5-1 s after the start (measured at h =
+    #: 0.2 m, dp 1 cm and h = 0.4 m, dp 2 cm) and relaxes over the next second;
+    #: a 1 s settle ended mid-transition and left 0.3 dp/s of motion, 2 s leaves
+    #: ~0.1 dp/s (docs/sph-physics.md)
+    settle_time: float = 2.0
     #: velocity relaxation rate (1/s) while settling: sound and sloshing
-    #: transients of the initial lattice die out in a fraction of a second
-    settle_beta: float = 20.0
+    #: transients die out (e^-10 over 2 s) while the lattice still creeps
+    #: to its new arrangement fast enough (20 1/s held it back)
+    settle_beta: float = 5.0
     gravity: float = 9.81
     rho0: float = 1000.0
     gamma: float = 7.0
