@@ -4,7 +4,7 @@
                               [--episode-seconds 40] [--controllers policy inverse_biesel integral_feedback]
                               [--out DIR] [--tag NAME]
     python -m agents.evaluate --config configs/agents/ppo_linear.toml --controllers inverse_biesel ...
-    python -m agents.evaluate --gap runs/.../eval_linear.json runs/.../eval_sph.json
+    python -m agents.evaluate --gap runs/.../eval_linear.json runs/.../eval_sph.json [more_sph.json ...]
 
 Every controller runs one episode per target in the same environment (the
 run's ``[env]`` settings, with the tier, scene and episode length given here;
@@ -94,7 +94,8 @@ def write_results(results, settings, out_dir: Path, tag: str, meta: dict) -> dic
     for name, res in results.items():
         for e in res["episodes"]:
             rows.append({"controller": name, "target_m": e.target, "height_m": e.height, "error_m": e.error,
-                         "rel_error": e.rel_error, "height_std_m": e.height_std, "env_height_m": e.env_height,
+                         "rel_error": e.rel_error, "height_std_m": e.height_std, "height_rms_m": e.height_rms,
+                         "env_height_m": e.env_height,
                          "reward": e.reward, "steps": e.steps, "wall_s": e.wall_s, "diverged": e.diverged or ""})
     with (out_dir / f"{tag}.csv").open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -171,10 +172,12 @@ def markdown_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def gap_table(a_path: Path, b_path: Path) -> str:
-    """Target by target, each controller's achieved height on two evaluations (e.g. linear vs SPH)."""
+def gap_table(a_path: Path, *b_paths: Path) -> str:
+    """Target by target, each controller's achieved height on two evaluations (e.g. linear vs SPH);
+    the second may be split over several files (e.g. the baselines and the policy run separately)."""
     a = json.loads(Path(a_path).read_text())
-    b = json.loads(Path(b_path).read_text())
+    bs = [json.loads(Path(p).read_text()) for p in b_paths]
+    b = {"tier": bs[0]["tier"], "episodes": [r for x in bs for r in x["episodes"]]}
     lines = [f"| controller | target H* (mm) | H on {a['tier']} (mm) | H on {b['tier']} (mm) | "
              f"error {a['tier']} | error {b['tier']} | gap H_{b['tier']} / H_{a['tier']} - 1 |",
              "|---|---|---|---|---|---|---|"]
@@ -203,10 +206,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, help="output folder")
     ap.add_argument("--tag", help="output file stem (default: eval_TIER)")
-    ap.add_argument("--gap", nargs=2, type=Path, metavar=("A_JSON", "B_JSON"), help="compare two evaluations")
+    ap.add_argument("--gap", nargs="+", type=Path, metavar="JSON",
+                    help="compare evaluations: the first JSON against the others (same controllers and targets)")
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
     if args.gap:
+        if len(args.gap) < 2:
+            ap.error("--gap needs at least two JSON files")
         print(gap_table(*args.gap))
         return 0
     import torch

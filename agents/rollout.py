@@ -5,7 +5,11 @@ measures it (:func:`wavegym.analysis.steady_amplitude`): the mean
 zero-up-crossing height of the complete waves at the far-field gauge over the
 last ``steady_periods`` target periods of the episode.  It is the same
 quantity for every controller, computed from the model's probe record, not from
-the controller's own estimate.
+the controller's own estimate.  The rms-equivalent height 2 sqrt(2) std(eta)
+over the same window (the environment's reward measure, equal to the
+zero-crossing height for a regular wave) is kept beside it: the two differ when
+the waves are irregular (ripples between the crests count as small waves in
+the zero-crossing mean).
 """
 from __future__ import annotations
 
@@ -85,6 +89,7 @@ class Episode:
     height: float            # achieved steady height (m), mean zero-crossing H over the last periods
     height_std: float
     env_height: float        # the env's own estimate at the end (2 sqrt 2 std over its window)
+    height_rms: float        # 2 sqrt 2 std(eta) over the same last periods as ``height``
     wall_s: float
     diverged: str | None = None
     t: np.ndarray = field(repr=False, default=None)
@@ -136,8 +141,10 @@ def run_episode(actor, env, target: float, seed: int | None = None, keep_series:
     t, eta = far_gauge_series(env)
     period = float(info.get("target_period", env.unwrapped.target_period))
     h, h_std = steady_height(t, eta, period, periods=steady_periods)
+    last = eta[t >= t[-1] - steady_periods * period]
+    h_rms = 2.0 * math.sqrt(2.0) * float(np.std(last)) if last.size > 1 else 0.0
     ep = Episode(controller=actor.name, target=float(target), reward=total, steps=steps, height=h,
-                 height_std=h_std, env_height=float(info.get("wave_height", math.nan)),
+                 height_std=h_std, env_height=float(info.get("wave_height", math.nan)), height_rms=h_rms,
                  wall_s=time.perf_counter() - wall0, diverged=diverged)
     if keep_series:
         ep.t, ep.eta, ep.piston = t, eta, np.asarray(pist)

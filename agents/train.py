@@ -17,7 +17,8 @@ The config (TOML, see configs/agents/) has four tables:
 
 Outputs in ``out_dir``: ``config.toml`` (the config used), ``checkpoints/``
 (model, and for SAC the replay buffer, every ``checkpoint_every`` steps),
-``final_model.zip``, ``episodes.csv`` (every training episode: steps, reward,
+``final_model.zip``, ``best_model.zip`` (the lowest mean height error of the
+periodic evaluations in this training segment), ``episodes.csv`` (every training episode: steps, reward,
 target, wall time), ``evaluations.csv`` (every ``eval_every`` steps the
 deterministic policy on the fixed ``eval_targets``: mean reward and height
 error), SB3's own ``progress.csv`` per training segment under ``logs/``
@@ -234,6 +235,7 @@ def _callbacks(cfg, out_dir: Path, eval_env):
             super().__init__()
             self.path, self.every, self.targets = path, int(every), list(targets)
             self.next_at = None
+            self.best = math.inf
 
         def _on_training_start(self) -> None:
             done = self.num_timesteps
@@ -258,6 +260,9 @@ def _callbacks(cfg, out_dir: Path, eval_env):
                     w.writerow(["timesteps", "mean_reward", "mean_abs_error", "mean_rel_error"])
                 w.writerow([self.num_timesteps, f"{res['mean_reward']:.6g}", f"{res['mean_abs_error']:.6g}",
                             f"{res['mean_rel_error']:.6g}"])
+            if res["mean_rel_error"] < self.best:
+                self.best = res["mean_rel_error"]
+                self.model.save(self.path.parent / "best_model.zip")
             self.logger.record("eval/mean_reward", res["mean_reward"])
             self.logger.record("eval/mean_rel_error", res["mean_rel_error"])
             self.next_at = (self.num_timesteps // self.every + 1) * self.every

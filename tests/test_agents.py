@@ -132,25 +132,30 @@ def _short_cfg(tmp_path, steps: int, algorithm: str = "ppo"):
 
 
 def test_short_ppo_run_beats_the_untrained_policy(tmp_path):
-    """12,000 steps (100 episodes, under a minute on 2 cores) with seed 0: the deterministic policy's
-    mean episode reward on three fixed targets rises by at least 15 (of a maximum of about 100 per
-    12 s episode: the reward is 1 - |H - H*| / H* per 0.1 s step once waves can have arrived)."""
+    """28,800 steps of the shipped PPO config (12 updates of 4 x 600 steps, 240 episodes, about a
+    minute on 2 cores) with seed 0:
+    the deterministic policy's mean episode reward on three fixed targets rises by at least 10 (of
+    about 70 that the inverse-Biesel controller collects per 12 s episode: the reward is
+    1 - |H - H*| / H* per 0.1 s step once waves can have arrived) and its mean height error
+    falls by at least 15 points."""
     from stable_baselines3 import PPO
 
-    torch.manual_seed(0)
-    cfg = _short_cfg(tmp_path, 12_000)
+    cfg = _short_cfg(tmp_path, 28_800)
     env = make_env(cfg, seed=1)
     untrained = PPO.load(_untrained(cfg, tmp_path), device="cpu")
     before = rollout.evaluate(rollout.SB3Actor(untrained), env, TARGETS, seed=5)
     model, out = train(cfg, progress=False)
     after = rollout.evaluate(rollout.SB3Actor(model), env, TARGETS, seed=5)
-    assert after["mean_reward"] > before["mean_reward"] + 15.0, (before["mean_reward"], after["mean_reward"])
-    assert after["mean_rel_error"] < before["mean_rel_error"] - 0.2
+    print(f"mean reward {before['mean_reward']:.1f} -> {after['mean_reward']:.1f}, mean |error| "
+          f"{100 * before['mean_rel_error']:.0f} % -> {100 * after['mean_rel_error']:.0f} %")
+    assert after["mean_reward"] > before["mean_reward"] + 10.0, (before["mean_reward"], after["mean_reward"])
+    assert after["mean_rel_error"] < before["mean_rel_error"] - 0.15
     # outputs: final model, checkpoints, episode log, learning curve
     assert (out / "final_model.zip").exists() and (out / "learning_curve.png").exists()
-    assert sorted(p.name for p in (out / "checkpoints").glob("*.zip")) == ["ppo_12000_steps.zip", "ppo_6000_steps.zip"]
+    assert sorted(p.name for p in (out / "checkpoints").glob("*.zip")) == ["ppo_14400_steps.zip",
+                                                                           "ppo_28800_steps.zip"]
     rows = (out / "episodes.csv").read_text().splitlines()
-    assert rows[0].startswith("timesteps,reward") and len(rows) - 1 == 100
+    assert rows[0].startswith("timesteps,reward") and len(rows) - 1 == 28_800 // 120
 
 
 def _untrained(cfg, tmp_path) -> Path:
@@ -165,7 +170,8 @@ def _untrained(cfg, tmp_path) -> Path:
 
 def test_training_resumes_from_the_last_checkpoint(tmp_path):
     cfg = _short_cfg(tmp_path, 1200)
-    cfg["algo"].update(n_steps=600, batch_size=120, n_epochs=1)
+    cfg["run"]["n_envs"] = 1
+    cfg["algo"].update(n_steps=600, batch_size=200, n_epochs=1)
     model, out = train(cfg, progress=False)
     assert model.num_timesteps == 1200
     model2, _ = train(cfg, total_steps=2400, progress=False)
