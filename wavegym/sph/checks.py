@@ -144,7 +144,8 @@ def dam_break(n: int = 20, a: float = 0.1, t_star_end: float = 3.2, **numerics) 
         "front_speed_error_pct": 100.0 * (speed_sph / speed_exp - 1.0),
         "delay_T": dT, "delay_ms_in_experiment": 1e3 * dT / math.sqrt(2 * cfg.gravity / MARTIN_MOYCE_A),
         "error_pct_delayed": err_shift, "max_abs_error_pct_delayed_T25": float(np.max(np.abs(err_shift[fit]))),
-        "T_record": T_rec, "Z_record": Z_rec, "steps": tank.steps, "wall_seconds": time.perf_counter() - wall0,
+        "T_record": T_rec, "Z_record": Z_rec, "max_density_variation": tank.max_density_variation,
+        "warnings": list(tank.warnings), "steps": tank.steps, "wall_seconds": time.perf_counter() - wall0,
     }
 
 
@@ -193,3 +194,59 @@ def regular_wave(period: float = 0.9, depth: float = 0.2, steepness: float = 0.0
         "max_density_variation": tank.max_density_variation, "leaked": tank.leaked,
         "steps": tank.steps, "t_end": t_end, "wall_seconds": time.perf_counter() - wall0,
     }
+
+
+# --- pressure noise -----------------------------------------------------------------------
+def high_frequency_std(t, p, f_cut: float, edge: float = 0.1) -> float:
+    """Standard deviation of the part of p(t) above f_cut (Hz).
+
+    The record is extended at both ends by its point reflection about the end
+    values (value and slope continue smoothly, so the FFT's wrap-around adds
+    almost nothing at high frequency), every bin below f_cut is zeroed, and the
+    std is taken over the record less ``edge`` of its length at either end."""
+    t = np.asarray(t, float)
+    p = np.asarray(p, float)
+    n = p.size
+    left = 2.0 * p[0] - p[n - 1:0:-1]
+    right = 2.0 * p[-1] - p[n - 2::-1]
+    ext = np.concatenate([left, p, right])
+    ext = ext - np.linspace(ext[0], ext[-1], ext.size)  # the ends meet: no jump at the wrap
+    spec = np.fft.rfft(ext)
+    f = np.fft.rfftfreq(ext.size, t[1] - t[0])
+    spec[f < f_cut] = 0.0
+    hf = np.fft.irfft(spec, ext.size)[n - 1: 2 * n - 1]
+    k = int(edge * n)
+    return float(np.std(hf[k: n - k]))
+
+
+def pressure_noise(delta: float, diffusion: str = "fourtakas", length: float = 0.6, depth: float = 0.2,
+                   dp: float = 0.01, run_time: float = 1.5, t_skip: float = 0.5, f_cut: float = 10.0,
+                   **numerics) -> dict:
+    """Pressure noise of a still tank started from its initial lattice (no settling).
+
+    The initial lattice rearranges and rings (sound waves bouncing between the
+    bottom and the surface, ~c0 / 4h = 35 Hz here); nothing physical moves, so
+    whatever a probe reads above ``f_cut`` after ``t_skip`` is numerical noise.
+    Probes at mid-tank: on the bottom, at mid-depth and 3 dp below the surface.
+    """
+    zs = {"bottom": 0.0, "mid": 0.5 * depth, "near_surface": depth - 3 * dp}
+    probes = tuple(Probe(f"p_{k}", PRESSURE, length / 2, z) for k, z in zs.items())
+    kw = dict(numerics)
+    kw.setdefault("settle_time", 0.0)
+    cfg = SPHConfig(length=length, depth=depth, dp=dp, delta=delta, diffusion=diffusion, probes=probes,
+                    output_dt=0.002, **kw)
+    wall0 = time.perf_counter()
+    tank = SPHTank(cfg, cache_dir=False)
+    tank.advance(run_time)
+    t, v = tank.samples()
+    late = t >= t_skip
+    rho_g = cfg.rho0 * cfg.gravity
+    out = {"case": "pressure noise", "delta": delta, "diffusion": diffusion, "dp": dp, "depth": depth,
+           "particles": tank.n_particles, "f_cut": f_cut, "window": (t_skip, run_time),
+           "max_density_variation": tank.max_density_variation, "wall_seconds": 0.0}
+    for j, (k, z) in enumerate(zs.items()):
+        out[f"std_hf_{k}"] = high_frequency_std(t[late], v[late, j], f_cut)
+        out[f"mean_error_pct_{k}"] = 100.0 * (float(np.mean(v[late, j])) / (rho_g * (depth - z)) - 1.0)
+        out[f"z_{k}"] = z
+    out["wall_seconds"] = time.perf_counter() - wall0
+    return out

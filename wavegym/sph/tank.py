@@ -10,6 +10,7 @@ import hashlib
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -25,6 +26,12 @@ from .geometry import FLUID, PISTON, build_particles, hydrostatic_density
 from .kernels import alpha_d_2d
 
 _FLOAT_STATE = ("x", "z", "u", "w", "rho")
+
+
+#: |rho/rho0 - 1| beyond this breaks the weakly compressible assumption (the
+#: usual 1 % rule: coefsound too small, or a violent impact); the tank then
+#: warns once per run and keeps the message in ``SPHTank.warnings``
+COMPRESSIBILITY_WARNING = 0.01
 
 
 def code_fingerprint() -> str:
@@ -147,6 +154,8 @@ class SPHTank(WaveModel):
         self.settle_steps = 0
         self.max_density_variation = 0.0
         self.leaked = 0
+        #: what went wrong without stopping the run (compressibility beyond 1 %)
+        self.warnings: list[str] = []
         self._settled_state = None
         self._backend_init()
         self._sort()
@@ -184,6 +193,7 @@ class SPHTank(WaveModel):
         self._steps = 0
         self._piston_x = 0.0
         self.max_density_variation = 0.0
+        self.warnings = []
         self.recorder.clear()
 
     def advance(self, t_end: float) -> None:
@@ -408,6 +418,14 @@ class SPHTank(WaveModel):
     def _sample(self) -> None:
         self.recorder.append(self.recorder.n * self.output_dt, self.read_probes())
         self.leaked = int(self._kernels.leaked_count(self.x, self.z, self.kind, self._piston_x, self.config.length))
+        if self.max_density_variation > COMPRESSIBILITY_WARNING and not self.warnings:
+            cfg = self.config
+            msg = (f"density deviated {100 * self.max_density_variation:.1f} % from rho0 (by t = {self._t:.3f} s), "
+                   f"beyond the {100 * COMPRESSIBILITY_WARNING:.0f} % of weak compressibility: pressures are "
+                   f"not trustworthy; raise coefsound (now {cfg.coefsound:g}; hydrostatics alone gives "
+                   f"{100 / cfg.coefsound ** 2:.2g} %) or lower cfl (now {cfg.cfl:g})")
+            self.warnings.append(msg)
+            warnings.warn(msg, RuntimeWarning, stacklevel=3)
 
     # --- inspection -------------------------------------------------------------
     def particles(self) -> dict:
