@@ -188,11 +188,14 @@ def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
             r["scene"], f"{r['dp'] * 1e3:g}", _f(r["H_over_dp"]), _f(r["depth_over_dp"]), f"{r['particles']:,}",
             _f(r["cpu_seconds"], 0), _f(r["amp_last_mm"]), _f(r["error_pct"]), _f(r["mean_level_last_mm"], 2),
             _f(r["ratio"][0], 3) if r["ratio"] else "-", _f(r["decay_per_wavelength_pct"], 2), hold]) + " |")
+    xs = sorted({x for r in rows for x in r["x"]})
     lines += ["", "Amplitude along the tank (SPH / linear tier over the same window):", "",
-              "| case | dp (mm) | " + " | ".join(f"x = {x:g} m" for x in (rows[0]["x"] if rows else [])) + " |",
-              "|---|---|" + "---|" * (len(rows[0]["x"]) if rows else 0)]
+              "| case | dp (mm) | " + " | ".join(f"x = {x:g} m" for x in xs) + " |",
+              "|---|---|" + "---|" * len(xs)]
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['dp'] * 1e3:g} | " + " | ".join(f"{q:.3f}" for q in r["ratio"]) + " |")
+        by_x = dict(zip(r["x"], r["ratio"]))
+        lines.append(f"| {r['scene']} | {r['dp'] * 1e3:g} | "
+                     + " | ".join(f"{by_x[x]:.3f}" if x in by_x else "-" for x in xs) + " |")
     return "\n".join(lines) + "\n"
 
 
