@@ -91,6 +91,13 @@ def decay_rows(results: Sequence[dict]) -> list[dict]:
             row.update(R0=None, gamma=None, decay_per_wavelength_pct=None, hold_wavelengths=None, hold_m=None,
                        rms_residual=None)
         rows.append(row)
+    # the same stretch of tank for every run: gauges up to the shortest run's last gauge
+    x_common = min((max(r["x"]) for r in rows if r["x"]), default=None)
+    for r in rows:
+        keep = [(x, q) for x, q in zip(r["x"], r["ratio"]) if x_common is not None and x <= x_common + 1e-9]
+        r["x_common"] = x_common
+        r["decay_common_pct"] = (decay_fit([k[0] for k in keep], [k[1] for k in keep], r["wavelength"])
+                                 ["decay_per_wavelength_pct"] if len(keep) >= 2 else None)
     rows.sort(key=lambda d: (d["scene"], -d["dp"]))
     return rows
 
@@ -175,8 +182,9 @@ def _f(v, nd=1):
 def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
     lines = [f"Made by `{command}`.", ""] if command else []
     lines += ["| case | dp (mm) | H/dp | depth/dp | particles | CPU s | amplitude at 24.6 m (mm) | error vs exp % "
-              "| mean level at 24.6 m (mm) | SPH/linear at first gauge | decay per wavelength % | holds (90 %) to |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| mean level at 24.6 m (mm) | SPH/linear at first gauge | decay per wavelength % | decay per wavelength "
+              f"% up to x = {rows[0]['x_common'] if rows else 0:g} m | holds (90 %) to |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["hold_wavelengths"] is None:
             hold = "-"
@@ -187,7 +195,8 @@ def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
         lines.append("| " + " | ".join([
             r["scene"], f"{r['dp'] * 1e3:g}", _f(r["H_over_dp"]), _f(r["depth_over_dp"]), f"{r['particles']:,}",
             _f(r["cpu_seconds"], 0), _f(r["amp_last_mm"]), _f(r["error_pct"]), _f(r["mean_level_last_mm"], 2),
-            _f(r["ratio"][0], 3) if r["ratio"] else "-", _f(r["decay_per_wavelength_pct"], 2), hold]) + " |")
+            _f(r["ratio"][0], 3) if r["ratio"] else "-", _f(r["decay_per_wavelength_pct"], 2),
+            _f(r.get("decay_common_pct"), 2), hold]) + " |")
     xs = sorted({x for r in rows for x in r["x"]})
     lines += ["", "Amplitude along the tank (SPH / linear tier over the same window):", "",
               "| case | dp (mm) | " + " | ".join(f"x = {x:g} m" for x in xs) + " |",
