@@ -306,7 +306,8 @@ def run_cached(spec: CaseSpec, out: Path, cache: Optional[CaseCache] = None, qui
         return result
     if why and log:
         log(why)
-    result = run_case(spec, out / "runs" / spec.label(), quiet=quiet)
+    # the key in the folder's name: a rerun under other code keeps the earlier run's records
+    result = run_case(spec, out / "runs" / f"{spec.label()}_{key[:8]}", quiet=quiet)
     result.update(key=key, code_version=version)
     cache.store(key, result, params)
     return dict(result, cached=False)
