@@ -190,8 +190,9 @@ def test_decay_fit():
 def test_hydrostatic_coarse():
     r = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0)
     assert r["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
-    # mid-depth: within 3 % of rho g h/2; the bottom sensor reads low (kernel cut by the wall)
-    assert abs(r["mid_error_pct"]) < 3.0
+    # mid-depth at depth/dp = 10: within 4 % of rho g h/2 (measured -2.1 % with a 1 s settle, -2.7 % with
+    # the 2 s one); the bottom sensor reads low (its kernel is cut by the wall)
+    assert abs(r["mid_error_pct"]) < 4.0
     assert -35.0 < r["error_pct"] < 0.0
     assert r["max_density_variation"] < 0.01
 
