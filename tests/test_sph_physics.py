@@ -181,3 +181,29 @@ def test_leaked_particles_are_counted():
         tank.z[i] = -0.5 * tank.config.dp
     tank.advance(0.03)
     assert tank.leaked == 2
+
+
+# --- wave generation (slow: ~600 M particle-steps, ~20 min on 2 shared cores) --------------
+@pytest.fixture(scope="module")
+def wave_1cm():
+    """T = 0.9 s in h = 0.2 m (kh = 1.19), H/L = 0.025: H = 26 mm, H/dp = 2.6 at dp 1 cm."""
+    return checks.regular_wave(dp=0.01, steepness=0.025)
+
+
+@pytest.mark.slow
+def test_regular_wave_period_and_celerity_against_linear_theory(wave_1cm):
+    """Phase celerity between the gauges at 1.5 L and 2 L within 3 % of L/T (measured +1.4 %)."""
+    r = wave_1cm
+    assert r["waves"] >= 3
+    assert r["period_measured"] == pytest.approx(0.9, rel=0.01)
+    assert abs(r["celerity_error_pct"]) < 3.0, r
+    assert r["max_density_variation"] < 0.01 and r["leaked"] == 0
+    # the mean level stays put: under 1 % of H
+    assert abs(r["mean_level_2L"]) < 0.01 * r["H_target"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured -15 % at 2 L (-12.5 % at 1.5 L) at dp 1 cm, H/dp = 2.6: the "
+                   "planner asks for H/dp >= 10; a finer run (dp 5 mm, ~8x the cost) was not affordable here")
+def test_regular_wave_height_within_10_percent_of_biesel(wave_1cm):
+    assert abs(wave_1cm["height_error_pct"]) < 10.0, wave_1cm

@@ -250,3 +250,86 @@ def pressure_noise(delta: float, diffusion: str = "fourtakas", length: float = 0
         out[f"z_{k}"] = z
     out["wall_seconds"] = time.perf_counter() - wall0
     return out
+
+
+# --- the docs page's tables -----------------------------------------------------------------
+def _row(*cells) -> str:
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def report(slow: bool = False, out=print) -> None:
+    """Print the Markdown tables of docs/sph-physics.md (``slow`` adds the long runs)."""
+    out("### Still water (0.6 m x 0.2 m, dp 10 mm, 2 s settle, 2 s run; last second)\n")
+    out(_row("diffusion", "particles", "bottom p error %", "error % at z = h/4, h/2, 3h/4",
+             "mean displacement (dp)", "max displacement (dp)", "max / rms speed (mm/s)", "wall s"))
+    out(_row(*["---"] * 8))
+    for d in ("fourtakas", "molteni"):
+        r = still_water(d)
+        e = r["error_pct_by_z"]
+        zs = sorted(e)[1:]
+        out(_row(d, f"{r['particles']:,}", f"{r['bottom_error_pct']:+.2f}", ", ".join(f"{e[z]:+.2f}" for z in zs),
+                 f"{r['mean_displacement_dp']:.3f}", f"{r['max_displacement_dp']:.2f}",
+                 f"{1e3 * r['max_speed']:.1f} / {1e3 * r['rms_speed']:.1f}", f"{r['wall_seconds']:.0f}"))
+    out("")
+    out("### Dam break against Martin & Moyce (1952), column a = 0.1 m x 2a\n")
+    for n in ((20, 40) if slow else (20,)):
+        r = dam_break(n)
+        out(f"n = {n} particles across a (dp = {1e3 * r['dp']:.1f} mm, {r['particles']:,} particles, "
+            f"{r['wall_seconds']:.0f} s): front speed dZ/dT {r['front_speed_sph']:.3f} vs {r['front_speed_exp']:.3f} "
+            f"({r['front_speed_error_pct']:+.1f} %); best delay dT = {r['delay_T']:.3f} "
+            f"({r['delay_ms_in_experiment']:.1f} ms in the experiment)\n")
+        out(_row("T", *[f"{x:.2f}" for x in r["T"]]))
+        out(_row(*["---"] * (len(r["T"]) + 1)))
+        out(_row("Z experiment", *[f"{x:.2f}" for x in r["Z_exp"]]))
+        out(_row("Z SPH", *[f"{x:.2f}" for x in r["Z_sph"]]))
+        out(_row("error %", *[f"{x:+.1f}" for x in r["error_pct"]]))
+        out(_row("error % with dT", *[f"{x:+.1f}" for x in r["error_pct_delayed"]]))
+        out("")
+    out("### Pressure noise above 10 Hz, still tank from its initial lattice (0.5-1.5 s)\n")
+    out(_row("delta", "bottom std (Pa)", "mid-depth std (Pa)", "3 dp below surface std (Pa)",
+             "bottom mean error %", "max |rho/rho0 - 1|"))
+    out(_row(*["---"] * 6))
+    for d in (0.0, 0.1):
+        r = pressure_noise(d)
+        out(_row(f"{d:g}", f"{r['std_hf_bottom']:.2f}", f"{r['std_hf_mid']:.2f}", f"{r['std_hf_near_surface']:.2f}",
+                 f"{r['mean_error_pct_bottom']:+.2f}", f"{100 * r['max_density_variation']:.2f} %"))
+    out("")
+    out("### Numerics pushed too far (dam-break column, n = 20)\n")
+    out(_row("setting", "outcome", "max |rho/rho0 - 1|", "front speed error %"))
+    out(_row(*["---"] * 4))
+    import warnings as _w
+    from ..errors import SimulationDiverged
+    for kw in (dict(), dict(cfl=1.0), dict(coefsound=3.0)):
+        name = ", ".join(f"{k} = {v:g}" for k, v in kw.items()) or "defaults (cfl 0.25, coefsound 20)"
+        with _w.catch_warnings():
+            _w.simplefilter("ignore", RuntimeWarning)
+            try:
+                r = dam_break(20, **kw)
+                outcome = "runs" + (" and warns" if r["warnings"] else "")
+                out(_row(name, outcome, f"{100 * r['max_density_variation']:.1f} %", f"{r['front_speed_error_pct']:+.1f}"))
+            except SimulationDiverged as e:
+                out(_row(name, f"SimulationDiverged at step {e.step}, t = {e.time:.3f} s: {e.reason}", "-", "-"))
+    out("")
+    if slow:
+        out("### Regular wave, T = 0.9 s, h = 0.2 m (kh = 1.19), gauges at 1.5 L and 2 L\n")
+        out(_row("dp (mm)", "H/dp", "particles", "H target (mm)", "H at 1.5 L", "H at 2 L", "height error % at 2 L",
+                 "celerity (m/s)", "linear", "celerity error %", "wall s"))
+        out(_row(*["---"] * 11))
+        for dp, steep in ((0.02, 0.02), (0.01, 0.025)):
+            r = regular_wave(dp=dp, steepness=steep)
+            out(_row(f"{1e3 * dp:g}", f"{r['H_per_dp']:.1f}", f"{r['particles']:,}", f"{1e3 * r['H_target']:.1f}",
+                     f"{1e3 * r['H_at_1.5L']:.1f}", f"{1e3 * r['H_at_2L']:.1f}", f"{r['height_error_pct']:+.1f}",
+                     f"{r['celerity']:.3f}", f"{r['celerity_linear']:.3f}", f"{r['celerity_error_pct']:+.1f}",
+                     f"{r['wall_seconds']:.0f}"))
+        out("")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m wavegym.sph.checks", description=__doc__.splitlines()[0])
+    ap.add_argument("--slow", action="store_true", help="add the long runs (dam break n = 40, regular waves)")
+    args = ap.parse_args(argv)
+    report(slow=args.slow)
+
+
+if __name__ == "__main__":
+    main()
