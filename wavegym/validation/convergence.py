@@ -84,7 +84,7 @@ def decay_rows(results: Sequence[dict]) -> list[dict]:
                "cpu_seconds": r["cpu_seconds"], "error_pct": r.get("error_pct"),
                "amp_last_mm": 1e3 * r["amplitude"] if r.get("amplitude") is not None else None,
                "mean_level_last_mm": 1e3 * r["mean_level"] if r.get("mean_level") is not None else None,
-               "code_version": r.get("code_version")}
+               "code_version": r.get("code_version"), "domain_length": r.get("domain_length")}
         if len(xs) >= 2:
             row.update(decay_fit(xs, ratios, r["wavelength"]))
         else:
@@ -98,7 +98,7 @@ def decay_rows(results: Sequence[dict]) -> list[dict]:
         r["x_common"] = x_common
         r["decay_common_pct"] = (decay_fit([k[0] for k in keep], [k[1] for k in keep], r["wavelength"])
                                  ["decay_per_wavelength_pct"] if len(keep) >= 2 else None)
-    rows.sort(key=lambda d: (d["scene"], -d["dp"]))
+    rows.sort(key=lambda d: (d["scene"], -d["dp"], -(d["domain_length"] or 0)))
     return rows
 
 
@@ -181,10 +181,10 @@ def _f(v, nd=1):
 
 def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
     lines = [f"Made by `{command}`.", ""] if command else []
-    lines += ["| case | dp (mm) | H/dp | depth/dp | particles | CPU s | amplitude at 24.6 m (mm) | error vs exp % "
+    lines += ["| case | dp (mm) | H/dp | depth/dp | domain (m) | code | particles | CPU s | amplitude at 24.6 m (mm) | error vs exp % "
               "| mean level at 24.6 m (mm) | SPH/linear at first gauge | decay per wavelength % | decay per wavelength "
               f"% up to x = {rows[0]['x_common'] if rows else 0:g} m | holds (90 %) to |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["hold_wavelengths"] is None:
             hold = "-"
@@ -193,7 +193,8 @@ def decay_markdown(rows: Sequence[dict], command: str = "") -> str:
         else:
             hold = f"{r['hold_wavelengths']:.1f} L = {r['hold_m']:.1f} m"
         lines.append("| " + " | ".join([
-            r["scene"], f"{r['dp'] * 1e3:g}", _f(r["H_over_dp"]), _f(r["depth_over_dp"]), f"{r['particles']:,}",
+            r["scene"], f"{r['dp'] * 1e3:g}", _f(r["H_over_dp"]), _f(r["depth_over_dp"]), _f(r["domain_length"]),
+            str(r["code_version"])[:8], f"{r['particles']:,}",
             _f(r["cpu_seconds"], 0), _f(r["amp_last_mm"]), _f(r["error_pct"]), _f(r["mean_level_last_mm"], 2),
             _f(r["ratio"][0], 3) if r["ratio"] else "-", _f(r["decay_per_wavelength_pct"], 2),
             _f(r.get("decay_common_pct"), 2), hold]) + " |")
