@@ -107,6 +107,7 @@ def test_config_errors_name_the_key():
 
 def test_reference_clock_appends_the_phase_and_the_reference_wave():
     cfg = load_config(PPO_CONFIG)
+    cfg["agent"]["clock_features"] = ["phase", "reference"]
     env = make_env(cfg, seed=0)
     base = env.unwrapped
     base_dim = base.observation_space.shape[0]
@@ -119,8 +120,12 @@ def test_reference_clock_appends_the_phase_and_the_reference_wave():
         ph = 2 * np.pi * (k + 1) * dt / T
         s, c = math.sin(ph), math.cos(ph)
         assert obs[-4:] == pytest.approx([s, c, r * s, r * c], abs=1e-6)
-    cfg["agent"]["clock_features"] = ["reference"]
-    assert make_env(cfg).observation_space.shape == (base_dim + 2,)
+    cfg["agent"]["clock_features"] = ["reference"]  # the shipped configs' choice
+    env = make_env(cfg)
+    assert env.observation_space.shape == (base_dim + 2,)
+    obs, _ = env.reset(seed=0, options={"target_height": 0.05})
+    ph = 2 * np.pi * dt / T
+    assert obs[-2:] == pytest.approx([r * math.sin(ph), r * math.cos(ph)], abs=1e-6)
 
 
 # --- training -------------------------------------------------------------------------------
