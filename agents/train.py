@@ -163,7 +163,7 @@ def algorithm_class(name: str):
     return {"ppo": PPO, "sac": SAC}[name]
 
 
-def build_model(cfg: dict[str, Any], env, log_dir: Path | None):
+def build_model(cfg: dict[str, Any], env, log_dir: Path | None = None):
     algo = dict(cfg["algo"])
     policy_kwargs = dict(algo.pop("policy_kwargs", {}) or {})
     if "net_arch" in algo:
@@ -315,6 +315,13 @@ def train(cfg: dict[str, Any], out_dir: str | Path | None = None, total_steps: i
         model = build_model(cfg, env, out / "logs")
     segment = len(list((out / "logs").glob("segment_*"))) if (out / "logs").exists() else 0
     model.set_logger(configure(str(out / "logs" / f"segment_{segment}"), _logger_formats()))
+    if progress:
+        try:
+            import rich  # noqa: F401  (SB3's progress bar needs both)
+            import tqdm  # noqa: F401
+        except ImportError:
+            print("no progress bar: install tqdm and rich (the [rl] extra)", file=sys.stderr)
+            progress = False
     remaining = int(run["total_steps"]) - int(model.num_timesteps)
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=_callbacks(cfg, out, eval_env),
