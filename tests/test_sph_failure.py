@@ -106,6 +106,13 @@ def test_coefsound_too_small_is_reported():
     assert len(tank.warnings) == 1 and "beyond the 1 %" in tank.warnings[0]
     # no NaN and no divergence: it runs, it just is not weakly compressible
     assert np.all(np.isfinite(tank.samples()[1]))
+    # the next episode reports it again in tank.warnings, without a second RuntimeWarning
+    tank.reset()
+    assert tank.warnings == []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        tank.advance(0.1)
+    assert len(tank.warnings) == 1
     # the default coefsound stays well within 1 % and says nothing
     good = SPHTank(SPHConfig(length=0.4, depth=0.2, dp=0.01, settle_time=0.2, output_dt=0.02), cache_dir=False)
     with warnings.catch_warnings():

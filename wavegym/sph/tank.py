@@ -30,7 +30,7 @@ _FLOAT_STATE = ("x", "z", "u", "w", "rho")
 
 #: |rho/rho0 - 1| beyond this breaks the weakly compressible assumption (the
 #: usual 1 % rule: coefsound too small, or a violent impact); the tank then
-#: warns once per run and keeps the message in ``SPHTank.warnings``
+#: keeps a message in ``SPHTank.warnings`` (per run) and warns (once per tank)
 COMPRESSIBILITY_WARNING = 0.01
 
 
@@ -154,8 +154,10 @@ class SPHTank(WaveModel):
         self.settle_steps = 0
         self.max_density_variation = 0.0
         self.leaked = 0
-        #: what went wrong without stopping the run (compressibility beyond 1 %)
+        #: what went wrong without stopping the run (compressibility beyond 1 %);
+        #: cleared by reset(), while the RuntimeWarning is raised once per tank
         self.warnings: list[str] = []
+        self._warned = False
         self._settled_state = None
         self._backend_init()
         self._sort()
@@ -425,7 +427,9 @@ class SPHTank(WaveModel):
                    f"not trustworthy; raise coefsound (now {cfg.coefsound:g}; hydrostatics alone gives "
                    f"{100 / cfg.coefsound ** 2:.2g} %) or lower cfl (now {cfg.cfl:g})")
             self.warnings.append(msg)
-            warnings.warn(msg, RuntimeWarning, stacklevel=3)
+            if not self._warned:  # an environment resetting a thousand times says it once
+                self._warned = True
+                warnings.warn(msg, RuntimeWarning, stacklevel=3)
 
     # --- inspection -------------------------------------------------------------
     def particles(self) -> dict:
