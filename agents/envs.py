@@ -12,8 +12,8 @@
   the gain (and the phase) from target height to piston stroke, i.e. the
   inverse transfer function, plus whatever correction the gauge calls for.
   The baselines are given the same information (they are sines of the target
-  period with an amplitude set from the target).  Without the scaled pair a
-  PPO policy learned one amplitude for every target in 30,000 steps
+  period with an amplitude set from the target).  With the phase pair alone,
+  PPO's policy used one amplitude for every target after 20,000 steps
   (docs/agents.md).  The wrapper changes neither the reward, the action nor
   the dynamics.
 
