@@ -239,7 +239,8 @@ def plot_decay(path, out) -> Path:
     for r in rows:
         x = np.asarray(r["x"]) / r["wavelength"]
         line, = ax.plot(x, r["ratio"], "o", label=f"{r['scene'].replace('kobe_', '')}, dp {r['dp'] * 1e3:g} mm "
-                                                  f"(H/dp {r['H_over_dp']:.1f})")
+                                                  f"(H/dp {r['H_over_dp']:.1f}), {r['domain_length'] or 0:.1f} m tank, "
+                                                  f"code {str(r['code_version'])[:8]}")
         if r["gamma"] is not None:
             xf = np.linspace(0, x.max(), 50)
             ax.plot(xf, r["R0"] * np.exp(-r["gamma"] * xf), "-", color=line.get_color(), lw=1)
