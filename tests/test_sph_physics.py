@@ -55,7 +55,9 @@ def test_still_water_particles_nearly_at_rest(still_fourtakas):
     """Over the last second of a 2 s still run the particles move less than 0.1 dp on average.
 
     (Measured 0.096 dp with the 2 s settle; the former 1 s settle ended while
-    the initial lattice was still rearranging and left 0.30 dp.)"""
+    the initial lattice was still rearranging and left 0.30 dp.  The margin is
+    thin and the run chaotic: a change of summation order can move it by ~0.03 dp.
+    The issue's 2 m x 0.4 m tank does not meet it: 0.41 dp, docs/sph-physics.md.)"""
     r = still_fourtakas
     assert r["mean_displacement_dp"] < 0.1, r
     # spurious velocities stay a small fraction of the long-wave speed sqrt(g h) = 1.4 m/s

@@ -57,12 +57,14 @@ class SPHConfig:
     #: the initial square lattice is unstable: under the hydrostatic load it
     #: rearranges, from the bottom up, 0.5-1 s after the start (measured at h =
     #: 0.2 m, dp 1 cm and h = 0.4 m, dp 2 cm) and relaxes over the next second;
-    #: a 1 s settle ended mid-transition and left 0.3 dp/s of motion, 2 s leaves
-    #: ~0.1 dp/s (docs/sph-physics.md)
+    #: a 1 s settle ended mid-transition.  Residual motion over the last second
+    #: of a 2 s run (docs/sph-physics.md): 0.6 x 0.2 m tank 0.096 dp (1 s settle:
+    #: 0.22-0.30), 2 x 0.4 m tank at dp 1 cm 0.41 dp (1 s: 0.40) -- deep tanks
+    #: still need a longer or better settle
     settle_time: float = 2.0
     #: velocity relaxation rate (1/s) while settling: sound and sloshing
-    #: transients die out (e^-10 over 2 s) while the lattice still creeps
-    #: to its new arrangement fast enough (20 1/s held it back)
+    #: transients die out (e^-10 over 2 s); 5 or 20 are within the runs' scatter
+    #: (2 s settle: 0.096 vs 0.128 dp on the small tank, 0.41 vs 0.36 on the large)
     settle_beta: float = 5.0
     gravity: float = 9.81
     rho0: float = 1000.0
