@@ -107,7 +107,9 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
         "particle_steps_per_s": statistics.median(rates),
         "particle_steps_per_s_min": min(rates),
         "particle_steps_per_s_max": max(rates),
-        "force_evaluations_per_step": 2 if fields.get("scheme", "symplectic") == "symplectic" else 1,
+        # the Verlet step still evaluates the rates twice (at the start for dt and
+        # after the drift); reusing the previous step's rates is not done yet
+        "force_evaluations_per_step": 2,
         "bytes_per_particle": tank.memory_bytes() / tank.n_particles,
         "dt": tank.dt_last,
         "device": _device_name(backend),
