@@ -72,10 +72,11 @@ LINEAR_URSELL_MAX = 10.0
 MICHE_BREAKING = 0.142
 
 # --- cost ---------------------------------------------------------------------------
-#: particle-steps per second when no benchmark result is at hand: measured on
-#: a 2-core machine (DualSPHysics and a plain Numba loop both ~1.0e6); to be
-#: replaced by `wavegym bench` results
-DEFAULT_CPU_THROUGHPUT = 1.0e6
+#: particle-steps per second when no benchmark result is at hand: `wavegym bench`
+#: on a quiet 2-core machine gave 2.3e6 at 26k-52k particles and 1.65e6 at 7k
+#: (2 threads; docs/validation.md); small tanks pay a fixed per-step cost, so
+#: the default sits below both.  A local `wavegym bench` result replaces it.
+DEFAULT_CPU_THROUGHPUT = 1.5e6
 #: a rough figure for one current GPU, for the "minutes on a GPU" hint
 GPU_THROUGHPUT_ESTIMATE = 300e6
 #: warn about the CPU run time above this (s)
