@@ -209,3 +209,15 @@ def test_regular_wave_period_and_celerity_against_linear_theory(wave_1cm):
                    "planner asks for H/dp >= 10; a finer run (dp 5 mm, ~8x the cost) was not affordable here")
 def test_regular_wave_height_within_10_percent_of_biesel(wave_1cm):
     assert abs(wave_1cm["height_error_pct"]) < 10.0, wave_1cm
+
+
+@pytest.mark.slow
+def test_regular_wave_height_with_low_viscosity():
+    """alpha = 0.002 (a fifth of the default): the artificial viscosity's damping
+    (nu = alpha h c0 / 8) no longer dominates; measured -7.5 % at 2 L, celerity +1.5 %."""
+    r = checks.regular_wave(dp=0.01, steepness=0.025, alpha=0.002)
+    assert abs(r["height_error_pct"]) < 10.0, r
+    # the wave no longer decays between the gauges by more than 1 %
+    assert r["H_at_2L"] > 0.99 * r["H_at_1.5L"], r
+    assert abs(r["celerity_error_pct"]) < 3.0, r
+    assert r["max_density_variation"] < 0.01 and r["leaked"] == 0
