@@ -257,6 +257,21 @@ def make_summary(scene, plan, *, t, values, wall_seconds: float, steps: int, par
 
 
 # --- plots ---------------------------------------------------------------------------
+def save_figure(fig, path, dpi: int) -> Path:
+    """Lay out, write (creating the folder) and close a figure; returns the path."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    _pyplot().close(fig)
+    return path
+
+
+def probe_where(p) -> str:
+    """'x = .. m' for an elevation gauge, 'x = .. m, z = .. m' for a pressure probe."""
+    return f"x = {p.x:g} m" + (f", z = {p.z:g} m" if p.kind == PRESSURE else "")
+
+
 def _pyplot():
     import matplotlib
 
@@ -286,7 +301,7 @@ def plot_probes(path, t, values, probes: Sequence[Probe], theory=None, title: st
             tv = np.asarray(tv, dtype=float).reshape(len(tt), len(probes))
             ax.plot(tt, tv[:, j] * scale, color="tab:orange", lw=1.0, ls="--", label="linear theory")
         ax.plot(t, values[:, j] * scale, color="tab:blue", lw=1.0, label=label)
-        where = f"x = {p.x:g} m" + (f", z = {p.z:g} m" if p.kind == PRESSURE else "")
+        where = probe_where(p)
         ax.set_ylabel(f"{what} ({unit})")
         ax.set_title(f"{p.name} ({p.kind}, {where})", fontsize=9, loc="left")
         ax.grid(alpha=0.3)
@@ -295,12 +310,7 @@ def plot_probes(path, t, values, probes: Sequence[Probe], theory=None, title: st
     axes[-1, 0].set_xlabel("t (s)")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 # --- particle snapshots -----------------------------------------------------------------

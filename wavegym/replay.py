@@ -43,7 +43,7 @@ import numpy as np
 
 from .errors import SceneError
 from .motion import RecordMotion, read_record
-from .probes import ELEVATION, PRESSURE
+from .probes import ELEVATION
 from .scene import Scene
 
 #: the Kobe basin scene `wavegym replay` uses when none is named and the record's name does not say its depth
@@ -387,7 +387,7 @@ def plot_replay(path, record: PreparedRecord, t, values, probes, measured: Optio
                 title: str = "", comparison: Optional[dict] = None) -> Path:
     """PNG: the piston record (samples and the interpolant played), then every probe with the measured
     overlay and, from ``comparison`` (:func:`compare_measured`), its error metrics in the panel title."""
-    from .outputs import _pyplot
+    from .outputs import _pyplot, probe_where, save_figure
 
     plt = _pyplot()
     n = len(probes) + 1
@@ -408,7 +408,7 @@ def plot_replay(path, record: PreparedRecord, t, values, probes, measured: Optio
         if measured is not None and p.name in measured.columns:
             ax.plot(measured.t, measured.columns[p.name] * scale, color="tab:red", lw=0.8, alpha=0.8,
                     label="measured")
-        where = f"x = {p.x:g} m" + (f", z = {p.z:g} m" if p.kind == PRESSURE else "")
+        where = probe_where(p)
         ax.set_ylabel(f"{'eta' if p.kind == ELEVATION else 'p'} ({unit})")
         c = (comparison or {}).get(p.name, {})
         score = ""
@@ -421,9 +421,4 @@ def plot_replay(path, record: PreparedRecord, t, values, probes, measured: Optio
     axes[-1, 0].set_xlabel("t (s)")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)

@@ -22,7 +22,7 @@ from ..errors import SimulationDiverged
 from ..models.base import Motion, WaveModel
 from . import cpu as C
 from .config import SPHConfig
-from .geometry import FLUID, PISTON, build_particles, hydrostatic_density
+from .geometry import FLUID, build_particles, hydrostatic_density
 from .kernels import alpha_d_2d
 
 _FLOAT_STATE = ("x", "z", "u", "w", "rho")

@@ -31,7 +31,7 @@ def table5_results(results: Sequence[dict]) -> list[dict]:
 def error_vs_cost(path, results: Sequence[dict]) -> Path:
     """Mean |error| vs the experiment (y) against CPU-seconds per case (x, log), one point per
     tier x resolution, with the range (min-max) over its cases, and the paper's DualSPHysics point."""
-    from ..outputs import _pyplot
+    from ..outputs import _pyplot, save_figure
 
     plt = _pyplot()
     rs = table5_results(results)
@@ -57,17 +57,12 @@ def error_vs_cost(path, results: Sequence[dict]) -> Path:
     ax.grid(alpha=0.3, which="both")
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def throughput_chart(path, rows: Sequence[dict]) -> Path:
     """Particle-steps/s against particle count, one series per backend x threads (benchmark JSON rows)."""
-    from ..outputs import _pyplot
+    from ..outputs import _pyplot, save_figure
 
     plt = _pyplot()
     series: dict = {}
@@ -95,9 +90,4 @@ def throughput_chart(path, rows: Sequence[dict]) -> Path:
     ax.set_title("SPH solver throughput (wavegym bench)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)

@@ -16,16 +16,15 @@ wave holds is where the fitted ratio has lost 10 % (``x90``).
 from __future__ import annotations
 
 import csv
-import dataclasses
 import math
 import time
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from .cache import CaseCache
-from .table5 import GAUGE, CaseSpec, analyse_record, build_scene
+from .table5 import CaseSpec, analyse_record, build_scene
 
 #: the fitted ratio a_sph / a_linear at which the wave no longer "holds"
 HOLD_RATIO = 0.9
@@ -231,7 +230,7 @@ def write_decay(out, rows: Sequence[dict], command: str = "") -> None:
 
 
 def plot_decay(path, out) -> Path:
-    from ..outputs import _pyplot
+    from ..outputs import _pyplot, save_figure
 
     plt = _pyplot()
     rows = decay_table(out)
@@ -251,12 +250,7 @@ def plot_decay(path, out) -> Path:
     ax.set_title("Wave decay along the tank: SPH against the linear tier (no damping)")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 # --- hydrostatic check ------------------------------------------------------------------

@@ -24,15 +24,13 @@ import csv
 import dataclasses
 import io
 import math
-import os
 import statistics
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
-from ..reference import KOBE, load_table5
+from ..reference import load_table5
 from .cache import CaseCache, cache_key, code_version
 
 #: name of the Table 5 gauge (elevation, 24.6 m) in the shipped Kobe scenes
