@@ -74,13 +74,8 @@ def counting_sort(cid, ncell, cell_start, cursor, perm):
 
 
 @pjit
-def gather_f8(src, perm, dst):
-    for k in prange(perm.shape[0]):
-        dst[k] = src[perm[k]]
-
-
-@pjit
-def gather_i8(src, perm, dst):
+def gather(src, perm, dst):
+    """dst[k] = src[perm[k]]; Numba compiles one version per dtype (float64, int64, int8)."""
     for k in prange(perm.shape[0]):
         dst[k] = src[perm[k]]
 

@@ -301,13 +301,13 @@ class SPHTank(WaveModel):
         tmp = self.x0  # x0..r0 are free between steps: use them as gather scratch
         for name in _FLOAT_STATE:
             arr = getattr(self, name)
-            C.gather_f8(arr, self.perm, tmp)
+            C.gather(arr, self.perm, tmp)
             setattr(self, name, tmp)
             tmp = arr
         self.x0 = tmp
-        C.gather_i8(self.pid, self.perm, self._iscratch)
+        C.gather(self.pid, self.perm, self._iscratch)
         self.pid, self._iscratch = self._iscratch, self.pid
-        self._kscratch[:] = self.kind[self.perm]
+        C.gather(self.kind, self.perm, self._kscratch)  # no temporary per step
         self.kind, self._kscratch = self._kscratch, self.kind
 
     def _interact(self) -> None:
