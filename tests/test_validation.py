@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from wavegym import theory
+from wavegym.errors import SceneError
 from wavegym.cli import main
 from wavegym.reference import load_table5
 from wavegym.validation import cache as vcache
@@ -85,6 +86,26 @@ def test_spec_round_trip_and_keys():
     assert vcache.code_version("sph", files=("sph/cpu.py",)) != vcache.code_version("sph", files=("sph/tank.py",))
     only = T.build_scene(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04, gauges=(2.0, 4.5), only_gauges=True))
     assert [p.name for p in only.probes] == ["g0200", "g0450"]
+
+
+def test_numerics_override():
+    num = T.parse_numerics("diffusion=fourtakas, coefh=1.2")
+    assert num == (("coefh", 1.2), ("diffusion", "fourtakas"))
+    a = T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04, numerics=num)
+    assert T.CaseSpec.from_dict(a.to_dict()) == a
+    assert "numerics" not in T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04).to_dict()  # older keys stay valid
+    assert T.spec_key(a)[0] != T.spec_key(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04))[0]
+    sc = T.build_scene(a)
+    assert (sc.numerics.coefh, sc.numerics.diffusion) == (1.2, "fourtakas")
+    assert sc.numerics.alpha == 1e-4 and sc.numerics.cfl == 0.3  # the scene's other numerics are kept
+    assert T.group_label(dict(tier="sph", dp=0.04, spec=a.to_dict())) == "sph dp=40 mm coefh1.2-fourtakas"
+    for bad, words in (("coefh=9", "coefh must be <= 3"), ("coefx=1", "did you mean 'coefh'"),
+                       ("diffusion=foo", "diffusion must be one of")):
+        with pytest.raises(SceneError, match=words):
+            T.build_scene(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", numerics=T.parse_numerics(bad)))
+    for bad in ("coefh", "coefh=1,coefh=2", ""):
+        with pytest.raises(ValueError):
+            T.parse_numerics(bad)
 
 
 def test_cache_hit_corrupt_and_foreign_entries(tmp_path):

@@ -56,6 +56,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                     help="keep only the --gauges (drop the scene's probes at 24.6 m): a shorter tank for the decay study")
     t5.add_argument("--steady-cycles", type=int, default=None,
                     help="steady wave cycles to record after the front (default: the scene's)")
+    t5.add_argument("--numerics", default=None, metavar="KEY=V[,KEY=V...]",
+                    help="replace keys of each scene's [numerics] (the Kobe scenes carry the paper's), "
+                         "e.g. coefh=1.2,diffusion=fourtakas")
     t5.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     _sweep_args(t5)
 
@@ -120,6 +123,12 @@ def _table5(args) -> int:
         scenes = T.resolve_cases(args.cases)
     except ValueError as e:
         raise SceneError(f"--cases: {e}") from None
+    numerics = ()
+    if args.numerics:
+        try:
+            numerics = T.parse_numerics(args.numerics)
+        except ValueError as e:
+            raise SceneError(f"--numerics: {e}") from None
     specs = []
     for m in models:
         dps = [None] if m == "linear" or not args.dp else args.dp
@@ -127,7 +136,10 @@ def _table5(args) -> int:
             for s in scenes:
                 specs.append(T.CaseSpec(scene=s, model=m, dp=dp, gauges=tuple(args.gauges or ()),
                                         steady_cycles=args.steady_cycles,
-                                        only_gauges=bool(args.only_gauges and args.gauges)))
+                                        only_gauges=bool(args.only_gauges and args.gauges),
+                                        numerics=numerics if m != "linear" else ()))
+    for spec in specs[:1]:
+        T.build_scene(spec)  # a bad --numerics key or value fails here, naming it, before any run
     results = run_sweep(specs, args.out, engine=args.engine, workers=args.workers, address=args.address, log=_log)
     cmd = _command_line()
     csv_path = T.write_csv(args.out / "table5.csv", results)

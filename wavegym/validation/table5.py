@@ -97,25 +97,64 @@ class CaseSpec:
     #: keep only the extra gauges (drop the scene's own probes): the planner then cuts the
     #: tank behind the last extra gauge, a shorter and cheaper run for the decay study
     only_gauges: bool = False
+    #: ((key, value), ...) replacing keys of the scene's [numerics] (``--numerics coefh=1.2``),
+    #: checked with the scene reader's ranges
+    numerics: tuple = ()
+
+    def numerics_tag(self) -> str:
+        """``coefh1.2-fourtakas`` for the label and the chart's legend; "" for the scene's own numerics."""
+        return "-".join(f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in self.numerics)
 
     def label(self) -> str:
         dp = "" if self.dp is None or self.model == "linear" else f"_dp{self.dp * 1e3:g}mm"
         extra = (f"_only{len(self.gauges)}" if self.only_gauges else f"_g{len(self.gauges)}") if self.gauges else ""
         cyc = f"_c{self.steady_cycles}" if self.steady_cycles else ""
-        return f"{self.scene}_{self.model}{dp}{extra}{cyc}"
+        num = f"_{self.numerics_tag()}" if self.numerics else ""
+        return f"{self.scene}_{self.model}{dp}{num}{extra}{cyc}"
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["gauges"] = [float(x) for x in self.gauges]
-        if not self.only_gauges:  # absent when off, so keys of runs made before the option stay valid
+        # absent when off, so keys of runs made before the options existed stay valid
+        if not self.only_gauges:
             d.pop("only_gauges")
+        if self.numerics:
+            d["numerics"] = {k: v for k, v in self.numerics}
+        else:
+            d.pop("numerics")
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "CaseSpec":
         d = dict(d)
         d["gauges"] = tuple(d.get("gauges") or ())
+        d["numerics"] = tuple(sorted((d.get("numerics") or {}).items()))
         return cls(**d)
+
+
+def parse_numerics(text: str) -> tuple:
+    """``"coefh=1.2,diffusion=fourtakas"`` -> sorted ((key, value), ...); numbers as floats.
+
+    Keys and ranges are checked by the scene reader when the spec's scene is built; here
+    only the shape ``key=value`` is.
+    """
+    out = {}
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        key, eq, value = item.partition("=")
+        key, value = key.strip(), value.strip()
+        if not eq or not key or not value:
+            raise ValueError(f"expected key=value, got {item!r}")
+        if key in out:
+            raise ValueError(f"{key!r} given twice")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = value
+    if not out:
+        raise ValueError(f"expected key=value[,key=value...], got {text!r}")
+    return tuple(sorted(out.items()))
 
 
 def gauge_name(x: float) -> str:
@@ -133,7 +172,19 @@ def build_scene(spec: CaseSpec):
         scene = dataclasses.replace(scene, probes=extra if spec.only_gauges else tuple(scene.probes) + extra)
     if spec.steady_cycles:
         scene = dataclasses.replace(scene, output=dataclasses.replace(scene.output, steady_cycles=int(spec.steady_cycles)))
+    if spec.numerics:
+        scene = with_numerics(scene, dict(spec.numerics))
     return scene
+
+
+def with_numerics(scene, changes: dict):
+    """The scene with keys of its [numerics] replaced, checked as the scene file's would be."""
+    from ..scene import NUMERICS_KEYS, _read_numerics, _Table
+
+    merged = {k: v for k, v in dataclasses.asdict(scene.numerics).items() if v is not None}
+    merged.update(changes)
+    table = _Table(f"{scene.name} with --numerics", "[numerics]", merged, NUMERICS_KEYS)
+    return dataclasses.replace(scene, numerics=_read_numerics(table, scene.tank))
 
 
 def case_params(spec: CaseSpec, scene=None) -> dict:
@@ -315,7 +366,9 @@ def run_cached(spec: CaseSpec, out: Path, cache: Optional[CaseCache] = None, qui
 def group_label(r: dict) -> str:
     if r["tier"] == "linear":
         return "linear"
-    return f"sph dp={r['dp'] * 1e3:g} mm"
+    num = r.get("spec", {}).get("numerics")
+    tag = (" " + "-".join(f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in sorted(num.items()))) if num else ""
+    return f"sph dp={r['dp'] * 1e3:g} mm{tag}"
 
 
 def summarise(results: Sequence[dict]) -> list[dict]:
