@@ -198,3 +198,21 @@ def test_run_sph_on_the_tiny_tank(tmp_path, capsys):
     assert v[0, 1] == pytest.approx(1000 * 9.81 * 0.1, rel=0.05)
     assert len(list((tmp_path / "vtk").glob("particles_*.vtk"))) == 3
     print(f"sph tiny run: {time.perf_counter() - start:.1f} s")
+
+
+def test_bench_json_reports_the_issue_case_and_memory(capsys):
+    """`wavegym bench --json`: one object per case with the contract's keys; the
+    6 m x 0.4 m dp 1 cm piston tank is there at ~26k particles, every step does
+    two force evaluations, and the solver holds < 250 bytes per particle."""
+    from wavegym import bench
+
+    assert bench.main(["--quick", "--json", "--no-record", "--steps", "2", "--repeat", "1"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    need = {"case", "backend", "threads", "particles", "steps", "seconds", "particle_steps_per_s"}
+    assert all(need <= set(r) for r in rows)
+    piston = [r for r in rows if r["case"] == "piston_tank_6m_dp1cm"]
+    assert len(piston) == 1 and 26000 < piston[0]["particles"] < 26500
+    for r in rows:
+        assert r["force_evaluations_per_step"] == 2.0
+        assert r["bytes_per_particle"] < 250
+        assert r["particle_steps_per_s"] > 0 and r["steps"] == 2

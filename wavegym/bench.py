@@ -82,8 +82,9 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
     sync = getattr(tank, "synchronize", lambda: None)  # the GPU runs ahead of the host
     sync()
     rates, secs = [], []
+    evals = []
     for _ in range(repeat):
-        s0 = tank.steps
+        s0, e0 = tank.steps, tank.force_evaluations
         t0 = time.perf_counter()
         while tank.steps - s0 < steps:
             tank._step(tank.time + 1.0, moving=moving)
@@ -91,6 +92,7 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
         el = time.perf_counter() - t0
         n_steps = tank.steps - s0
         secs.append(el)
+        evals.append((tank.force_evaluations - e0) / n_steps)
         rates.append(tank.n_particles * n_steps / el)
     return {
         "case": name,
@@ -105,9 +107,8 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
         "particle_steps_per_s": statistics.median(rates),
         "particle_steps_per_s_min": min(rates),
         "particle_steps_per_s_max": max(rates),
-        # the Verlet step still evaluates the rates twice (at the start for dt and
-        # after the drift); reusing the previous step's rates is not done yet
-        "force_evaluations_per_step": 2,
+        # counted: 2 for both schemes (Symplectic: start and midpoint; Verlet: start and after the drift)
+        "force_evaluations_per_step": statistics.median(evals),
         "bytes_per_particle": tank.memory_bytes() / tank.n_particles,
         "dt": tank.dt_last,
         "device": _device_name(backend),

@@ -118,6 +118,8 @@ class SPHTank(WaveModel):
         # scratch and rates
         self.x0, self.z0, self.u0, self.w0, self.r0 = (np.empty(n) for _ in range(5))
         self.ax, self.az, self.drho, self.visc = (np.zeros(n) for _ in range(4))
+        #: interaction passes so far (the benchmark reports them per step)
+        self.force_evaluations = 0
         self.p_rho, self.csound, self.inv_rho = np.zeros(n), np.zeros(n), np.zeros(n)
         self.cid = np.empty(n, np.int64)
         self.perm = np.empty(n, np.int64)
@@ -313,6 +315,7 @@ class SPHTank(WaveModel):
     def _interact(self) -> None:
         cfg = self.config
         K = self._kernels
+        self.force_evaluations += 1
         K.equation_of_state(self.rho, cfg.rho0, cfg.B, cfg.gamma, cfg.c0, self.p_rho, self.csound, self.inv_rho)
         K.interact(self.x, self.z, self.u, self.w, self.rho, self.p_rho, self.csound, self.inv_rho, self.kind,
                    self.cell_start, self.xmin, self.zmin, self.inv_cell, self.ncx, self.ncz, self.reach,
@@ -384,6 +387,10 @@ class SPHTank(WaveModel):
                         self.x0, self.z0, self.u0, self.w0, self.r0, dt, x1 - xh, u1, cfg.rho0,
                         damp_x0, damp_x1, beta)
         else:
+            # the start-of-step evaluation cannot be reused from the last step's end:
+            # those rates pair the half-step velocity with the half-step density, and
+            # kicking both with them is forward Euler on the acoustic mode (measured:
+            # the dam break diverged at step 645)
             K.verlet_kick_drift(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az,
                                 self.drho, dt, x1 - self._piston_x, u1, cfg.rho0)
             self._interact()
