@@ -228,3 +228,30 @@ def test_nan_in_a_series_names_the_input():
         spectrum(tb, eta)
     with pytest.raises(ValueError, match="same length"):
         zero_crossings(t[:-1], eta)
+
+
+def test_wave_shape_skewness_and_asymmetry_against_their_closed_forms():
+    """eta = a cos(wt) + b cos(2wt): skewness (3/4 a^2 b)/sigma^3, asymmetry 0, crest
+    a + b and trough a - b; with b sin(2wt) the roles swap.  A time series with a
+    steep rise and a slow fall (a wave pitched forward) has asymmetry < 0."""
+    from wavegym.analysis import wave_shape
+
+    t = np.arange(0.0, 40.0, 0.01)
+    th = 2 * np.pi * t / 1.0
+    a, b = 0.05, 0.01
+    closed = 0.75 * a * a * b / ((a * a + b * b) / 2) ** 1.5
+    stokes = wave_shape(t, a * np.cos(th) + b * np.cos(2 * th), 5.0, 35.0)
+    assert stokes.skewness == pytest.approx(closed, rel=1e-3)
+    assert abs(stokes.asymmetry) < 1e-6
+    assert stokes.crest == pytest.approx(a + b, rel=1e-3) and stokes.trough == pytest.approx(a - b, rel=1e-3)
+    assert stokes.crest_to_trough == pytest.approx(1.5, rel=1e-3)
+    assert stokes.n_waves == 29
+    # the mean wave: its peak is the crest, at the phase a quarter period after the up-crossing
+    assert stokes.profile.max() == pytest.approx(a + b, rel=2e-3)
+    pitched = wave_shape(t, a * np.cos(th) + b * np.sin(2 * th), 5.0, 35.0)
+    assert pitched.asymmetry == pytest.approx(closed, rel=5e-3) and abs(pitched.skewness) < 1e-6
+    ph = t % 1.0
+    saw = np.where(ph < 0.1, ph / 0.1, 1 - (ph - 0.1) / 0.9) - 0.5
+    assert wave_shape(t, saw, 5.0, 35.0).asymmetry < -1.0
+    with pytest.raises(NotEnoughWaves):
+        wave_shape(t, a * np.cos(th), 5.0, 6.5)

@@ -399,6 +399,74 @@ def envelope(t, eta, level: float | None = None) -> np.ndarray:
     return np.abs(np.fft.ifft(spec * gain)[:n])
 
 
+# --- wave shape ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class WaveShape:
+    """Nonlinear shape of the steady waves in a window (complete up-crossing waves only).
+
+    ``skewness`` <eta'^3>/sigma^3 (crests sharper and higher than troughs: > 0);
+    ``asymmetry`` <H(eta')^3>/sigma^3 with H the Hilbert transform (a wave pitched
+    forward, steep front and gentle back, as before breaking: < 0); eta' = eta -
+    mean over the waves.  ``profile``: the mean wave, eta' against the phase in
+    [0, 1) from the up-crossing.
+    """
+
+    skewness: float
+    asymmetry: float
+    crest: float            # mean crest height above the level (m)
+    trough: float           # mean trough depth below it (m)
+    height: float           # mean crest-to-trough height (m)
+    n_waves: int
+    phase: np.ndarray
+    profile: np.ndarray
+
+    @property
+    def crest_to_trough(self) -> float:
+        return self.crest / self.trough if self.trough > 0 else float("inf")
+
+
+def wave_shape(t, eta, t_start: float, t_end: float | None = None, n_phase: int = 64,
+               min_waves: int = 2) -> WaveShape:
+    """Skewness, asymmetry and the mean wave profile over the complete waves in a window.
+
+    The moments are taken over a whole number of waves (first to last
+    up-crossing), so the FFT Hilbert transform sees a periodic record.
+    """
+    t, eta = _pair(t, eta)
+    _uniform_dt(t)
+    tw, ew = _window(t, eta, t_start, t_end)
+    if tw.size < 3:
+        raise NotEnoughWaves(f"only {tw.size} samples in the window [{t_start}, {t_end}]", 0)
+    waves = zero_crossing_waves(tw, ew, "up", None)
+    if waves.n < min_waves:
+        raise NotEnoughWaves(f"only {waves.n} complete zero-up-crossing waves in the window "
+                             f"[{t_start}, {t_end}], at least {min_waves} needed", waves.n)
+    keep = (tw >= waves.t_start[0]) & (tw < waves.t_end[-1])
+    e = ew[keep] - waves.level
+    e = e - e.mean()
+    sigma = float(np.sqrt(np.mean(e ** 2)))
+    if sigma == 0.0:
+        raise NotEnoughWaves("the waves in the window have no variance", waves.n)
+    spec = np.fft.fft(e)
+    n = e.size
+    mult = np.zeros(n)
+    mult[1:(n + 1) // 2] = 1.0     # H: -i for positive, +i for negative frequencies
+    mult[n // 2 + 1:] = -1.0
+    hil = np.real(np.fft.ifft(-1j * mult * spec))
+    # the mean wave: each wave's eta on a common phase grid
+    phase = (np.arange(n_phase) + 0.5) / n_phase
+    rows = []
+    for a, b in zip(waves.t_start, waves.t_end):
+        rows.append(np.interp(a + phase * (b - a), tw, ew) - waves.level)
+    return WaveShape(
+        skewness=float(np.mean(e ** 3) / sigma ** 3),
+        asymmetry=float(np.mean(hil ** 3) / sigma ** 3),
+        crest=float(np.mean(waves.crest)), trough=float(np.mean(waves.trough)),
+        height=float(np.mean(waves.height)), n_waves=waves.n,
+        phase=phase, profile=np.mean(rows, axis=0),
+    )
+
+
 # --- celerity ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class Celerity:
