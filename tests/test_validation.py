@@ -287,3 +287,48 @@ def test_error_vs_cost_chart_with_sph(tmp_path, linear_steady):
     assert table5_results([r, only]) == [r]
     fig = error_vs_cost(tmp_path / "e.png", list(linear_steady) + [r, only])
     assert fig.stat().st_size > 10_000
+
+
+def _tiny_variant(tmp_path, name, box: bool):
+    """configs/tiny.toml with a gauge over x = 1.05 m and, if ``box``, a 0.3 m x 0.05 m box under it."""
+    from wavegym.scene import shipped_scene_dir
+
+    text = (shipped_scene_dir() / "tiny.toml").read_text(encoding="utf-8").replace('name = "tiny"', f'name = "{name}"')
+    gauge = '[[probes]]\nname = "eta"\nkind = "elevation"\nx = 0.8'
+    assert gauge in text
+    extra = '[obstacle]\nx0 = 0.9\nlength = 0.3\nheight = 0.05\n\n' if box else ""
+    text = text.replace(gauge, extra + gauge + '\n\n[[probes]]\nname = "eta_box"\nkind = "elevation"\nx = 1.05', 1)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_obstacle_sharpens_and_pitches_the_wave_over_the_box(tmp_path, capsys):
+    """SPH over a submerged box (5 cm of water over it in 10 cm): at the box the crest
+    sharpens (skewness and crest/trough up) and the wave pitches forward (asymmetry
+    down) against the same tank without the box; upstream the height is unchanged.
+    Measured: skewness 0.42 vs 0.25, asymmetry -0.48 vs 0.03, crest/trough 1.45 vs
+    1.26 at the box; H 16.2 vs 15.9 mm at 0.8 m."""
+    runs = {}
+    for tag in ("box", "flat"):
+        runs[tag] = tmp_path / tag
+        assert main(["run", str(_tiny_variant(tmp_path, f"tiny_{tag}", tag == "box")), "--out", str(runs[tag]),
+                     "--no-plot", "-q"]) == 0
+    assert main(["validate", "obstacle", str(runs["box"]), str(runs["flat"]), "--out", str(tmp_path),
+                 "--figure", str(tmp_path / "shape.png")]) == 0
+    from wavegym.validation.obstacle import compare
+
+    rows = {r["probe"]: r for r in compare(runs["box"], runs["flat"])}
+    up, over = rows["eta"], rows["eta_box"]
+    assert up["height_box"] == pytest.approx(up["height_flat"], rel=0.05)
+    assert over["skewness_box"] > over["skewness_flat"] + 0.1
+    assert over["asymmetry_box"] < over["asymmetry_flat"] - 0.2
+    assert over["crest_to_trough_box"] > over["crest_to_trough_flat"] + 0.1
+    assert "| eta_box | 1.05 |" in (tmp_path / "obstacle.md").read_text(encoding="utf-8")
+    assert (tmp_path / "shape.png").stat().st_size > 10_000
+    # a folder that is not a finished run: named, exit 2
+    capsys.readouterr()
+    assert main(["validate", "obstacle", str(tmp_path / "nothing"), str(runs["flat"])]) == 2
+    assert "nothing/summary.json: missing" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="gauge.*p_bottom"):
+        compare(runs["box"], runs["flat"], ["p_bottom"])

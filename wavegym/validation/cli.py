@@ -90,6 +90,16 @@ def configure(p: argparse.ArgumentParser) -> None:
                     nargs="+")
     ch.add_argument("--figure", type=Path, required=True, help="PNG to write")
 
+    ob = sub.add_parser("obstacle", help="wave shape over a submerged box against the same tank without it",
+                        description="Two finished `wavegym run` folders (with the box, without): crest, trough, "
+                                    "height, skewness and asymmetry at each gauge over the box run's steady "
+                                    "window; writes obstacle.md (and a figure of the mean waves).")
+    ob.add_argument("box_run", type=Path, help="run folder of the scene with the box")
+    ob.add_argument("flat_run", type=Path, help="run folder of the same scene without it")
+    ob.add_argument("--probes", default=None, help="comma-separated gauge names (default: every elevation gauge)")
+    ob.add_argument("--out", type=Path, default=None, help="folder for obstacle.md (default: box_run's parent)")
+    ob.add_argument("--figure", type=Path, default=None, help="PNG of the mean waves")
+
     bc = sub.add_parser("bench-chart", help="particle-steps/s against particle count from `wavegym bench --json`",
                         description="Reads one or more JSON files written by the benchmark's --json/--out.")
     bc.add_argument("bench_json", nargs="+", type=Path)
@@ -99,11 +109,11 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     what = getattr(args, "validate_command", None)
     if what is None:
-        print("wavegym validate: choose one of table5, report, convergence, hydrostatic, chart, bench-chart "
+        print("wavegym validate: choose one of table5, report, convergence, hydrostatic, chart, bench-chart, obstacle "
               "(wavegym validate -h)", file=sys.stderr)
         return 2
     return {"table5": _table5, "report": _report, "convergence": _convergence, "hydrostatic": _hydrostatic, "chart": _chart,
-            "bench-chart": _bench_chart}[what](args)
+            "bench-chart": _bench_chart, "obstacle": _obstacle}[what](args)
 
 
 def _log(msg: str) -> None:
@@ -222,4 +232,28 @@ def _bench_chart(args) -> int:
             rows.append(dict(row, source=Path(p).stem))
     charts.throughput_chart(args.figure, rows)
     print(f"figure: {args.figure}")
+    return 0
+
+
+def _obstacle(args) -> int:
+    from . import obstacle as O
+
+    probes = [p.strip() for p in args.probes.split(",") if p.strip()] if args.probes else None
+    try:
+        rows = O.compare(args.box_run, args.flat_run, probes)
+    except O.RunFolderError as e:
+        print(f"wavegym validate obstacle: {e}", file=sys.stderr)
+        return 2
+    out = args.out if args.out is not None else Path(args.box_run).parent
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / "obstacle.md"
+    md.write_text(O.markdown(rows, command=_command_line()), encoding="utf-8")
+    for r in rows:
+        print(f"{r['probe']} (x = {r['x']:g} m): H {1e3 * r['height_box']:.1f} vs {1e3 * r['height_flat']:.1f} mm, "
+              f"crest/trough {r['crest_to_trough_box']:.2f} vs {r['crest_to_trough_flat']:.2f}, skewness "
+              f"{r['skewness_box']:.2f} vs {r['skewness_flat']:.2f}, asymmetry {r['asymmetry_box']:.2f} vs "
+              f"{r['asymmetry_flat']:.2f}")
+    if args.figure:
+        print(f"figure: {O.plot(args.figure, rows)}")
+    print(f"table: {md}")
     return 0
