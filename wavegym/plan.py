@@ -58,8 +58,11 @@ DAMPING_WAVELENGTHS = 1.0
 
 # --- duration -----------------------------------------------------------------------
 #: a probe's steady window starts this many periods after the front arrives:
-#: the dispersive front's tail has passed by then
-FRONT_MARGIN_PERIODS = 2.0
+#: the dispersive front's tail has passed by then.  Measured with the linear tier
+#: on the 18 Kobe cases (window of 8 periods against Biesel, docs/validation.md):
+#: a start 2 periods after the front reads +2.2-2.5 % at T = 1.15 s, 3 periods
+#: +0.35-0.48 %, and 3-10 periods stay within +-0.9 % (T = 1.95 s: 0.2 % from 2)
+FRONT_MARGIN_PERIODS = 3.0
 
 # --- tier ---------------------------------------------------------------------------
 #: H/L below which first-order theory's amplitude error from steepness (second
@@ -363,8 +366,8 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
             if run_time - t0 >= 2 * T:
                 windows.append(SteadyWindow(p.name, t0, run_time))
             elif p.kind == ELEVATION:
-                warnings.append(f"probe {p.name!r}: the run ends {run_time:.3g} s, before two steady periods after "
-                                f"the front (from {t0:.3g} s): no steady amplitude")
+                warnings.append(f"probe {p.name!r}: the run ends {run_time:.3g} s, before two steady periods "
+                                f"{FRONT_MARGIN_PERIODS:g} periods after the front (from {t0:.3g} s): no steady amplitude")
         if isinstance(scene.waves, RegularWaves):
             a = theory.biesel_piston(T, h) * scene.waves.amplitude
             for p in probes:
