@@ -42,6 +42,12 @@ class SPHConfig:
     coefh: float = 1.2
     coefsound: float = 20.0
     cfl: float = 0.25
+    #: Monaghan's artificial viscosity damps a wave like nu = alpha h c0 / 8: at 0.01 a
+    #: T = 0.9 s wave at dp 1 cm lost 15 % of its Biesel height by 2 L, at 0.002 7.5 %.
+    #: 0.002 as the default was tried and kept off: still water moved 0.15 dp in the
+    #: last second (0.096 at 0.01), the delta = 0 pressure noise lost its growth with
+    #: depth, and the crest over a box sharpened less (skewness 0.37 vs 0.32 without
+    #: the box, 0.42 vs 0.25 at 0.01).  Wave scenes that travel far set it lower.
     alpha: float = 0.01
     delta: float = 0.1
     diffusion: str = "fourtakas"
