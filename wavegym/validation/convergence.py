@@ -31,17 +31,40 @@ HOLD_RATIO = 0.9
 
 
 def linear_reference(result: dict) -> dict:
-    """The linear tier's steady amplitude at each gauge of an SPH result, over the same windows."""
+    """The linear tier's steady amplitude at each gauge of an SPH result, over the same windows.
+
+    The windows are the ones the SPH result was analysed over (each gauge's first
+    and last crossing, stored with it), not today's planner's: a result made before
+    a change of the planner's window keeps its own.
+    """
+    from ..analysis import NotEnoughWaves, steady_amplitude
     from ..models.linear import LinearTank
     from ..plan import plan as make_plan
 
     spec = CaseSpec.from_dict(result["spec"])
     scene = build_scene(spec)
-    p = make_plan(scene, model="sph", dp=spec.dp, duration=spec.duration)  # the SPH run's windows
+    p = make_plan(scene, model="sph", dp=spec.dp, duration=spec.duration)
     lin = LinearTank(scene.probes, scene.depth, output_dt=scene.output.dt, motion=scene.motion())
-    lin.advance(p.duration)
+    lin.advance(max(p.duration, result.get("duration") or 0.0))
     t, v = lin.samples()
-    return analyse_record(t, v, scene.probes, p)
+    planned = analyse_record(t, v, scene.probes, p)
+    names = [pr.name for pr in scene.probes]
+    out = {}
+    for name, entry in planned.items():
+        g = result.get("gauges", {}).get(name, {})
+        if g.get("t_start") is None or g.get("t_end") is None:
+            out[name] = entry
+            continue
+        # a hair wider than the crossings, so the linear tier's own crossings fall inside
+        pad = 0.25 * (g.get("period") or 0.0)
+        try:
+            s = steady_amplitude(t, v[:, names.index(name)], g["t_start"] - pad, g["t_end"] + pad)
+        except NotEnoughWaves as e:
+            out[name] = {"x": g.get("x"), "amplitude": None, "note": str(e)}
+        else:
+            out[name] = {"x": g.get("x"), "amplitude": s.amplitude, "mean_level": s.mean_level,
+                         "n_waves": s.n_waves, "t_start": s.t_start, "t_end": s.t_end}
+    return out
 
 
 def decay_fit(x: Sequence[float], ratio: Sequence[float], wavelength: float) -> dict:
