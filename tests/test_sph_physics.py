@@ -226,3 +226,26 @@ def test_regular_wave_height_with_low_viscosity():
     assert r["H_at_2L"] > 0.99 * r["H_at_1.5L"], r
     assert abs(r["celerity_error_pct"]) < 3.0, r
     assert r["max_density_variation"] < 0.01 and r["leaked"] == 0
+
+
+def test_lattice_jitter_is_seeded_bounded_and_keeps_hydrostatic_density():
+    """lattice_jitter moves fluid particles at most jitter * dp off the lattice, the
+    same way every build; boundary particles stay put; density is hydrostatic at the
+    jittered z."""
+    from wavegym.sph.geometry import FLUID, build_particles, hydrostatic_density
+
+    base = SPHConfig(length=0.3, depth=0.1, dp=0.01)
+    jit = SPHConfig(length=0.3, depth=0.1, dp=0.01, lattice_jitter=0.1)
+    x0, z0, k0 = build_particles(base, base.piston_travel)
+    x1, z1, k1 = build_particles(jit, jit.piston_travel)
+    x2, z2, _ = build_particles(jit, jit.piston_travel)
+    f = k0 == FLUID
+    assert np.array_equal(k0, k1) and np.array_equal(x1, x2) and np.array_equal(z1, z2)
+    off = np.maximum(np.abs(x1 - x0), np.abs(z1 - z0))[f]
+    assert off.max() <= 0.1 * 0.01 + 1e-15 and off.mean() > 0.02 * 0.01
+    assert np.array_equal(x1[~f], x0[~f]) and np.array_equal(z1[~f], z0[~f])
+    tank = SPHTank(jit, cache_dir=False)
+    p = tank.particles()
+    assert np.allclose(p["rho"][p["fluid"]], hydrostatic_density(p["z"][p["fluid"]], jit))
+    with pytest.raises(ValueError, match="lattice_jitter"):
+        SPHConfig(length=0.3, depth=0.1, dp=0.01, lattice_jitter=0.5)

@@ -68,6 +68,13 @@ class SPHConfig:
     #: 0.22-0.30), 2 x 0.4 m tank at dp 1 cm 0.41 dp (1 s: 0.40) -- deep tanks
     #: still need a longer or better settle
     settle_time: float = 2.0
+    #: fluid particles start this fraction of dp off the square lattice (seeded, the
+    #: same every build).  Off by default: with 0.1, the mean displacement over the
+    #: last second of a 2 s run after the settle fell on the 2 x 0.4 m tank (0.41 ->
+    #: 0.16 dp) but rose on the 0.6 x 0.2 m one (0.096 -> 0.148, whose bottom layers
+    #: had stayed on the metastable lattice: 0.033 dp there), and the disordered
+    #: packing made the bottom pressure 4x noisier above 10 Hz (10.8 vs 2.5 Pa)
+    lattice_jitter: float = 0.0
     #: velocity relaxation rate (1/s) while settling: sound and sloshing
     #: transients die out (e^-10 over 2 s); 5 or 20 are within the runs' scatter
     #: (2 s settle: 0.096 vs 0.128 dp on the small tank, 0.41 vs 0.36 on the large)
@@ -107,6 +114,7 @@ class SPHConfig:
         need(self.output_dt > 0, "output_dt", "must be > 0")
         need(self.settle_time >= 0, "settle_time", "must be >= 0")
         need(self.settle_beta >= 0, "settle_beta", "must be >= 0")
+        need(0 <= self.lattice_jitter <= 0.25, "lattice_jitter", "must be in [0, 0.25] (a fraction of dp)")
         need(self.piston_travel > 0, "piston_travel", "must be > 0")
         need(self.sort_every >= 1, "sort_every", "must be >= 1")
         if self.fluid_length is not None:

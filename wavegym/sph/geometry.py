@@ -26,6 +26,13 @@ def build_particles(cfg: SPHConfig, piston_travel: float):
     zs = (np.arange(nz) + 0.5) * dp
     fx, fz = np.meshgrid(xs, zs, indexing="ij")
     fx, fz = fx.ravel(), fz.ravel()
+    if cfg.lattice_jitter > 0:
+        # a square lattice under load is an unstable equilibrium that round-off
+        # tips over 0.5-1 s in; a small seeded jitter tips it at once, inside the settle
+        rng = np.random.default_rng(20261214)
+        amp = cfg.lattice_jitter * dp
+        fx = fx + amp * rng.uniform(-1.0, 1.0, fx.size)
+        fz = fz + amp * rng.uniform(-1.0, 1.0, fz.size)
     ob = cfg.obstacle
     if ob is not None:
         inside = (fx > ob.x0) & (fx < ob.x1) & (fz < ob.height)
