@@ -7,6 +7,7 @@ import math
 import pytest
 
 from wavegym import plan as planmod
+from wavegym import theory
 from wavegym.errors import SceneError
 from wavegym.plan import build_model, estimate_particles, plan, read_throughput
 from wavegym.scene import load_scene, parse_scene
@@ -97,7 +98,9 @@ def test_dp_from_the_depth_rule_when_there_is_no_wave():
 
 def test_obstacle_gap_can_set_dp():
     # a 0.55 m box in 0.6 m of water leaves 5 cm over it: 10 particles there need dp = 5 mm
-    text = load_scene_text("kobe_obstacle_T1.15_A50.5_h0.60").replace("height = 0.4", "height = 0.55")
+    # (the box moved to 1 m from the piston: at 24.6 m the distance rule asks for finer)
+    text = (load_scene_text("kobe_obstacle_T1.15_A50.5_h0.60").replace("height = 0.4", "height = 0.55")
+            .replace("x0 = 24.35", "x0 = 1.0").replace("x = 24.6", "x = 1.25"))
     p = plan(parse_scene(text))
     assert p.dp == pytest.approx(0.005)
 
@@ -248,3 +251,50 @@ def load_scene_text(name: str) -> str:
     from wavegym.scene import shipped_scene_dir
 
     return (shipped_scene_dir() / f"{name}.toml").read_text()
+
+
+def test_travel_loss_reproduces_the_measured_kobe_decay_and_the_viscous_damping():
+    """The planner's height-loss model against what was measured on the Kobe
+    T1.15 A50.5 h0.40 case at dp 40 mm, alpha 1e-4, SPH/linear at 24.6 m:
+    coefh 1.2 + Fourtakas 26.3/67.5 mm = 0.39 (docs/validation/sph_fourtakas),
+    the paper's coefh 2.0 + Molteni 7.8/66.0 = 0.12 (docs/validation/sph).  Its
+    viscous part is the artificial viscosity's 2 nu k^2 damping, which the
+    regular-wave check measured as -2.7 % over half a wavelength (-2.6 % predicted)."""
+    kobe = dict(T=1.15, h=0.4, alpha=1e-4, coefsound=20.0)
+    ours = planmod.travel_loss(0.04, 24.6, coefh=1.2, diffusion="fourtakas", **kobe)
+    paper = planmod.travel_loss(0.04, 24.6, coefh=2.0, diffusion="molteni", **kobe)
+    assert ours.ratio == pytest.approx(0.39, abs=0.03)
+    assert paper.ratio == pytest.approx(0.12, abs=0.04)
+    assert ours.viscous > 0.97 and ours.factor == 1.0
+    # alpha 0.01 over 0.5 L of the T = 0.9 s, h = 0.2 m wave at dp 1 cm
+    L = theory.wavelength(0.9, 0.2)
+    wave = planmod.travel_loss(0.01, 0.5 * L, T=0.9, h=0.2, coefh=1.2, diffusion="fourtakas", alpha=0.01,
+                               coefsound=20.0)
+    assert 1 - wave.viscous == pytest.approx(0.026, abs=0.002)
+    # unmeasured numerics: the default's decay, and it says so
+    assert planmod.travel_loss(0.04, 24.6, coefh=1.5, diffusion="fourtakas", **kobe).factor is None
+
+
+def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
+    num = dict(coefh=1.2, diffusion="fourtakas", alpha=1e-4, coefsound=20.0)
+    dps = [planmod.dp_for_travel(x, 1.15, 0.4, **num) for x in (2.0, 8.0, 24.6)]
+    assert dps[0] > dps[1] > dps[2]
+    for x, dp in zip((2.0, 8.0, 24.6), dps):
+        assert 1 - planmod.travel_loss(dp, x, 1.15, 0.4, **num).ratio == pytest.approx(planmod.DECAY_BUDGET, rel=1e-3)
+    # the Kobe T = 1.15 s scenes (the paper's numerics): the distance sets dp, finer than H/dp >= 10
+    p = plan(load_scene("kobe_T1.15_A50.5_h0.40"))
+    assert "height lost by 24.6 m" in " ".join(p.reasons) and p.dp < p.wave_height / planmod.WAVE_HEIGHT_PER_DP
+    assert p.dp == pytest.approx(0.0034, abs=0.0002)
+    # an explicit coarse dp is told how much of the wave will arrive
+    coarse = plan(load_scene("kobe_T1.15_A50.5_h0.40"), dp=0.04)
+    assert any("arrive at 24.6 m with 10%" in w for w in coarse.warnings)
+
+
+def test_default_scene_expected_height_against_its_measured_run():
+    """The quick-start run (default scene, dp 20 mm, alpha 0.01) measured 31.0 mm
+    against 39.0 mm linear at 2.75 m (0.80, README); the planner expects 0.78,
+    mostly the artificial viscosity's loss, which it warns about."""
+    p = plan(load_scene("default"))
+    text = " ".join(p.reasons)
+    assert "expected SPH height at 2.75 m: 78%" in text
+    assert any("artificial viscosity alone" in w for w in p.warnings)

@@ -10,7 +10,9 @@ that model.  The rules, each a module constant below:
   scene asks for the far wall's reflections;
 * resolution: the coarsest dp with at least :data:`WAVE_HEIGHT_PER_DP` particles
   per wave height, :data:`DEPTH_PER_DP` per depth (and per water depth over an
-  obstacle); an explicit dp wins but is warned about when coarser;
+  obstacle), and at which the wave keeps all but :data:`DECAY_BUDGET` of its height
+  to the farthest probe (SPH's measured decay, :func:`travel_loss`); an explicit
+  dp wins but is warned about when coarser, with the height expected to arrive;
 * duration: ramp + the front's arrival at the farthest probe at the group
   velocity + the steady cycles asked for (the still-water settle is separate);
 * tier: with ``model="auto"`` the linear tier where the wave is linear enough
@@ -48,6 +50,25 @@ DEPTH_PER_DP = 20.0
 OBSTACLE_GAP_PER_DP = 10.0
 #: the smallest depth/dp SPHConfig accepts
 DEPTH_PER_DP_FLOOR = 10.0
+
+# --- resolution for the distance travelled ----------------------------------------------
+#: SPH loses wave height as the wave travels, faster at coarser dp.  Model: the
+#: height at x is the linear tier's times (1 - d)^(x/L) times the artificial
+#: viscosity's exp(-2 nu k^2 x / cg) (nu = alpha h c0 / 8, :func:`theory.viscous_decay_rate`),
+#: with the numerical decay per wavelength d = DECAY_AT_REF * ((dp/L) / DECAY_REF_DP_OVER_L)
+#: ** DECAY_EXPONENT for the default numerics (coefh 1.2, Fourtakas delta-SPH), fitted on
+#: the Kobe T = 1.15 s, A = 50.5 mm, h = 0.4 m case with gauges from 2 to 24.6 m at
+#: alpha = 1e-4 (docs/validation/sph_fourtakas).  One wavelength and one height were
+#: measured: the scaling with dp/L is an assumption for other waves.
+DECAY_REF_DP_OVER_L = 0.04 / 1.8247
+DECAY_AT_REF = 0.0609
+DECAY_EXPONENT = 1.55
+#: the numerical decay of other numerics against the default, measured at dp 40 mm on
+#: the same case (docs/validation/decay_numerics): (coefh, diffusion) -> factor
+DECAY_NUMERICS_FACTOR = {(1.2, "fourtakas"): 1.0, (1.2, "molteni"): 9.2 / 6.6, (2.0, "fourtakas"): 7.5 / 6.6,
+                         (2.0, "molteni"): 16.9 / 6.6}
+#: the loss of wave height by the farthest probe the resolution is chosen for
+DECAY_BUDGET = 0.05
 
 # --- domain -------------------------------------------------------------------------
 #: undamped water kept behind the last probe or obstacle, in wavelengths: the
@@ -257,6 +278,54 @@ def _round_down(x: float, digits: int = 2) -> float:
     return math.floor(x / scale * (1 + 1e-12)) * scale
 
 
+def _numerics_value(scene: Scene, name: str):
+    """The scene's [numerics] value, else SPHConfig's default."""
+    v = getattr(scene.numerics, name, None)
+    if v is not None:
+        return v
+    return {f.name: f.default for f in dataclasses.fields(SPHConfig)}[name]
+
+
+@dataclass(frozen=True)
+class TravelLoss:
+    """Expected SPH wave height at a distance, as a fraction of the linear tier's."""
+
+    ratio: float           # total
+    numerical: float       # (1 - d)^(x/L)
+    viscous: float         # exp(-2 nu k^2 x / cg)
+    per_wavelength: float  # d
+    factor: Optional[float]  # numerics factor (None: numerics not measured, 1 assumed)
+
+
+def travel_loss(dp: float, x: float, T: float, h: float, coefh: float, diffusion: str, alpha: float,
+                coefsound: float, g: float = theory.G) -> TravelLoss:
+    """The planner's model of SPH's height loss over x metres (see DECAY_AT_REF)."""
+    k = float(theory.wavenumber(T, h, g))
+    L = 2 * math.pi / k
+    cg = float(theory.group_velocity(T, h, g))
+    factor = DECAY_NUMERICS_FACTOR.get((round(float(coefh), 3), diffusion))
+    d = (1.0 if factor is None else factor) * DECAY_AT_REF * ((dp / L) / DECAY_REF_DP_OVER_L) ** DECAY_EXPONENT
+    d = min(d, 0.999)
+    numerical = (1.0 - d) ** (x / L)
+    nu = alpha * (coefh * math.sqrt(2.0) * dp) * coefsound * math.sqrt(g * h) / 8.0
+    viscous = math.exp(-float(theory.viscous_decay_rate(T, h, nu, g)) * x / cg)
+    return TravelLoss(numerical * viscous, numerical, viscous, d, factor)
+
+
+def dp_for_travel(x: float, T: float, h: float, budget: float = DECAY_BUDGET, **numerics) -> float:
+    """The coarsest dp whose modelled height loss over x is at most ``budget``."""
+    lo, hi = 1e-5, h / DEPTH_PER_DP_FLOOR
+    if 1.0 - travel_loss(hi, x, T, h, **numerics).ratio <= budget:
+        return hi
+    for _ in range(60):  # the loss grows with dp: bisect in log dp
+        mid = math.sqrt(lo * hi)
+        if 1.0 - travel_loss(mid, x, T, h, **numerics).ratio <= budget:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 def estimate_particles(length: float, depth: float, dp: float, top: float, layers: int = 3,
                        piston_travel: float = 0.0, obstacle=None) -> int:
     """Fluid on a dp lattice plus ``layers`` of boundary under the bottom (and the
@@ -396,6 +465,11 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
     if scene.obstacle is not None:
         gap = h - scene.obstacle.height
         limits[f"(water over the box {gap:g} m)/dp >= {OBSTACLE_GAP_PER_DP:g}"] = gap / OBSTACLE_GAP_PER_DP
+    travel_numerics = None
+    if wave is not None and T:
+        travel_numerics = {k: _numerics_value(scene, k) for k in ("coefh", "diffusion", "alpha", "coefsound")}
+        limits[f"height lost by {x_far_probe:g} m <= {DECAY_BUDGET:.0%}"] = dp_for_travel(x_far_probe, T, h,
+                                                                                        **travel_numerics)
     rule, dp_target = min(limits.items(), key=lambda kv: kv[1])
     dp_target = _round_down(dp_target)
     explicit = dp if dp is not None else scene.numerics.dp
@@ -415,6 +489,25 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
         reasons.append(f"dp = {dp_used * 1e3:.3g} mm: the coarsest that meets {rule}"
                        + (f" (H/dp = {H / dp_used:.1f}, depth/dp = {h / dp_used:.0f})" if H else
                           f" (depth/dp = {h / dp_used:.0f})"))
+
+    travel = None
+    if travel_numerics is not None:
+        travel = travel_loss(dp_used, x_far_probe, T, h, **travel_numerics)
+        measured = "" if travel.factor is not None else (
+            f"; coefh {travel_numerics['coefh']:g} with {travel_numerics['diffusion']} was not measured, the "
+            "default numerics' decay is assumed")
+        reasons.append(f"expected SPH height at {x_far_probe:g} m: {travel.ratio:.0%} of the linear tier's "
+                       f"(numerical decay {100 * travel.per_wavelength:.2g} % per wavelength over "
+                       f"{x_far_probe / L:.3g} L: {travel.numerical:.0%}; artificial viscosity alpha "
+                       f"{travel_numerics['alpha']:g}: {travel.viscous:.0%}){measured}")
+        if 1.0 - travel.ratio > DECAY_BUDGET and explicit is not None:
+            warnings.append(f"at dp = {dp_used * 1e3:.3g} mm the wave is expected to arrive at {x_far_probe:g} m "
+                            f"with {travel.ratio:.0%} of its height (the planner's budget: lose at most "
+                            f"{DECAY_BUDGET:.0%})")
+        if travel.viscous < 1.0 - DECAY_BUDGET:
+            warnings.append(f"the artificial viscosity alone (alpha = {travel_numerics['alpha']:g}) takes "
+                            f"{1 - travel.viscous:.0%} of the height by {x_far_probe:g} m at this dp; a lower "
+                            "[numerics].alpha damps less")
 
     # --- domain ----------------------------------------------------------------
     if tank.far_wall_reflections or wave is None:

@@ -203,6 +203,18 @@ def piston_amplitude_for_amplitude(a, T, h, g: float = G):
     return piston_stroke_for_height(a, T, h, g)
 
 
+def viscous_decay_rate(T, h, nu, g: float = G):
+    """Amplitude decay rate 2 nu k^2 (1/s) of a linear wave in a fluid of kinematic
+    viscosity nu, from the bulk dissipation of its irrotational motion (Lamb); the
+    same at any depth, since the strain of cosh/sinh profiles sums to the energy's.
+    Divided by the group velocity it is the decay per metre travelled."""
+    nu = np.asarray(nu, dtype=float)
+    if np.any(nu < 0) or not np.all(np.isfinite(nu)):
+        raise ValueError(f"nu must be finite and >= 0, got {nu!r}")
+    k = np.asarray(wavenumber(T, h, g))
+    return _out(2.0 * nu * k ** 2)
+
+
 def wave_steepness(H, T, h, g: float = G):
     """Steepness H / L (the breaking limit is about 1/7 in deep water)."""
     return _out(np.asarray(H, dtype=float) / np.asarray(wavelength(T, h, g)))
