@@ -92,6 +92,15 @@ def test_dam_break_front_position_against_martin_moyce(dam):
     raw = dam["error_pct"]
     assert np.all(raw[1:] > 0)
     assert raw[-1] < raw[1:5].max()
+    # against the other classic experiment, Koshizuka & Oka (1996), raw: -2.6, +3.3, +6.7,
+    # +4.9 % up to T = 1.6, then ahead by up to 12.3 % by T = 2.3 (measured); the two experiments themselves
+    # differ by up to 6 % (K&O ahead of M&M at T = 1.2-1.5, behind at T = 2.3)
+    ko = dam["error_pct_ko"]
+    assert np.all(np.abs(ko[checks.KOSHIZUKA_OKA_T <= 1.6]) < 7.0), ko
+    assert dam["max_abs_error_pct_ko_T25"] < 15.0
+    mm_at_ko = np.interp(checks.KOSHIZUKA_OKA_T, checks.MARTIN_MOYCE_T, checks.MARTIN_MOYCE_Z)
+    spread = 100 * (checks.KOSHIZUKA_OKA_Z / mm_at_ko - 1)[(checks.KOSHIZUKA_OKA_T > 0.84) & (checks.KOSHIZUKA_OKA_T < 2.5)]
+    assert spread.max() > 5.0 and spread.min() < -5.0
     # the front starts at the column's width and only moves forward
     Z = dam["Z_record"]
     assert Z[0] == pytest.approx(1.0, abs=0.5 * dam["dp"] / dam["a"] + 1e-9)

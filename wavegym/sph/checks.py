@@ -41,6 +41,11 @@ MARTIN_MOYCE_T = np.array([0.41, 0.84, 1.19, 1.43, 1.63, 1.83, 1.98, 2.20, 2.32,
 MARTIN_MOYCE_Z = np.array([1.11, 1.22, 1.44, 1.67, 1.89, 2.11, 2.33, 2.56, 2.78, 3.00, 3.22, 3.44, 3.67, 3.89])
 #: the column width of their n^2 = 2 series (m), to put a nondimensional delay in ms
 MARTIN_MOYCE_A = 2.25 * 0.0254
+#: Koshizuka & Oka (1996), Nucl. Sci. Eng. 123, 421-434: the same nondimensional front
+#: of their a = 0.146 m, 2a high column (digitised values as tabulated by PySPH's
+#: examples); up to 6 % above Martin & Moyce around T = 1.2-1.5, 6 % below at T = 2.3
+KOSHIZUKA_OKA_T = np.array([0.381, 0.769, 1.153, 1.537, 1.935, 2.323, 2.719, 3.096])
+KOSHIZUKA_OKA_Z = np.array([1.111, 1.252, 1.505, 1.892, 2.241, 2.615, 3.003, 3.624])
 
 
 # --- still water ------------------------------------------------------------------------
@@ -136,6 +141,7 @@ def dam_break(n: int = 20, a: float = 0.1, t_star_end: float = 3.2, **numerics) 
             for s in shifts]
     dT = float(shifts[int(np.argmin(cost))])
     err_shift = 100.0 * (np.interp(MARTIN_MOYCE_T - dT, T_rec, Z_rec) / MARTIN_MOYCE_Z - 1.0)
+    err_ko = 100.0 * (np.interp(KOSHIZUKA_OKA_T, T_rec, Z_rec) / KOSHIZUKA_OKA_Z - 1.0)
     return {
         "case": "dam break", "n_across": n, "a": a, "dp": dp, "particles": tank.n_particles,
         "fluid_particles": tank.n_fluid, "alpha": cfg.alpha, "T": MARTIN_MOYCE_T, "Z_exp": MARTIN_MOYCE_Z,
@@ -143,7 +149,8 @@ def dam_break(n: int = 20, a: float = 0.1, t_star_end: float = 3.2, **numerics) 
         "front_speed_sph": speed_sph, "front_speed_exp": speed_exp,
         "front_speed_error_pct": 100.0 * (speed_sph / speed_exp - 1.0),
         "delay_T": dT, "delay_ms_in_experiment": 1e3 * dT / math.sqrt(2 * cfg.gravity / MARTIN_MOYCE_A),
-        "error_pct_delayed": err_shift, "max_abs_error_pct_delayed_T25": float(np.max(np.abs(err_shift[fit]))),
+        "error_pct_delayed": err_shift, "T_ko": KOSHIZUKA_OKA_T, "error_pct_ko": err_ko,
+        "max_abs_error_pct_ko_T25": float(np.max(np.abs(err_ko[KOSHIZUKA_OKA_T <= 2.5]))), "max_abs_error_pct_delayed_T25": float(np.max(np.abs(err_shift[fit]))),
         "T_record": T_rec, "Z_record": Z_rec, "max_density_variation": tank.max_density_variation,
         "warnings": list(tank.warnings), "steps": tank.steps, "wall_seconds": time.perf_counter() - wall0,
     }
@@ -284,6 +291,14 @@ def report(slow: bool = False, out=print) -> None:
         out(_row("Z SPH", *[f"{x:.2f}" for x in r["Z_sph"]]))
         out(_row("error %", *[f"{x:+.1f}" for x in r["error_pct"]]))
         out(_row("error % with dT", *[f"{x:+.1f}" for x in r["error_pct_delayed"]]))
+        out("")
+        out(f"Against Koshizuka & Oka (1996), no delay (max |error| for T <= 2.5: "
+            f"{r['max_abs_error_pct_ko_T25']:.1f} %):\n")
+        out(_row("T", *[f"{x:.2f}" for x in r["T_ko"]]))
+        out(_row(*["---"] * (len(r["T_ko"]) + 1)))
+        out(_row("Z Koshizuka & Oka", *[f"{x:.2f}" for x in KOSHIZUKA_OKA_Z]))
+        out(_row("Z SPH", *[f"{x:.2f}" for x in np.interp(r["T_ko"], r["T_record"], r["Z_record"])]))
+        out(_row("error %", *[f"{x:+.1f}" for x in r["error_pct_ko"]]))
         out("")
     out("### Pressure noise above 10 Hz, still tank from its initial lattice (0.5-1.5 s)\n")
     out(_row("delta", "bottom std (Pa)", "mid-depth std (Pa)", "3 dp below surface std (Pa)",
