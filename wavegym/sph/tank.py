@@ -390,7 +390,9 @@ class SPHTank(WaveModel):
             # the start-of-step evaluation cannot be reused from the last step's end:
             # those rates pair the half-step velocity with the half-step density, and
             # kicking both with them is forward Euler on the acoustic mode (measured:
-            # the dam break diverged at step 645)
+            # the dam break diverged at step 645).  DualSPHysics' one-evaluation Verlet
+            # (leapfrog over 2 dt, a first-order step every 40) diverged at step 396 on
+            # still water and the dam break at CFL 0.25, and still grew at CFL 0.1
             K.verlet_kick_drift(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az,
                                 self.drho, dt, x1 - self._piston_x, u1, cfg.rho0)
             self._interact()
