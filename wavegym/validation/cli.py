@@ -77,6 +77,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     hs.add_argument("--length", type=float, default=2.0)
     hs.add_argument("--duration", type=float, default=2.0)
     hs.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    hs.add_argument("--numerics", default=None, metavar="KEY=V[,KEY=V...]",
+                    help="replace keys of the Kobe numerics the tank uses, e.g. diffusion=fourtakas")
 
     rp = sub.add_parser("report", help="table5.csv/table5.md from every cached case under --out",
                         description="Rebuilds the Table 5 tables from all cached case results (each row names its "
@@ -205,8 +207,17 @@ def _convergence(args) -> int:
 def _hydrostatic(args) -> int:
     from . import convergence as C
 
+    from ..errors import SceneError
+    from .table5 import parse_numerics
+
+    numerics = ()
+    if args.numerics:
+        try:
+            numerics = parse_numerics(args.numerics)
+        except ValueError as e:
+            raise SceneError(f"--numerics: {e}") from None
     rows = C.hydrostatic(args.out, depth=args.depth, dps=args.dp, length=args.length, duration=args.duration,
-                         command=_command_line())
+                         command=_command_line(), numerics=numerics)
     for r in rows:
         print(f"h = {r['depth']} m, dp = {r['dp'] * 1e3:g} mm: bottom pressure {r['pressure_pa']:.1f} Pa vs "
               f"rho g h {r['hydrostatic_pa']:.1f} Pa: error {r['error_pct']:+.2f} % ({r['wall_seconds']:.1f} s)")

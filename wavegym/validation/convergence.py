@@ -277,15 +277,24 @@ def plot_decay(path, out) -> Path:
 
 
 # --- hydrostatic check ------------------------------------------------------------------
-def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: float = 2.0) -> dict:
-    """A still tank settled and run for ``duration``; bottom pressure (mean of the last half) vs rho g h."""
+def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: float = 2.0,
+                     numerics: tuple = ()) -> dict:
+    """A still tank settled and run for ``duration``; bottom pressure (mean of the last half) vs rho g h.
+
+    The Kobe scenes' numerics (the paper's Table 3), with ``numerics`` ((key, value), ...
+    as ``--numerics`` gives them) replacing some.
+    """
     from ..probes import PRESSURE, Probe
     from ..sph.config import SPHConfig
     from ..sph.tank import SPHTank
     from ..scene import load_scene
 
-    # the Kobe scenes' numerics (the paper's Table 3), without the waves
-    overrides = load_scene("kobe_T1.95_A16.5_h1.10").numerics.sph_overrides()
+    from .table5 import with_numerics
+
+    scene = load_scene("kobe_T1.95_A16.5_h1.10")
+    if numerics:
+        scene = with_numerics(scene, dict(numerics))
+    overrides = scene.numerics.sph_overrides()
     probes = (Probe("p_bottom", PRESSURE, length / 2, 0.0), Probe("p_mid", PRESSURE, length / 2, depth / 2))
     cfg = SPHConfig(length=length, depth=depth, dp=dp, probes=probes, **overrides)
     cpu0, wall0 = time.process_time(), time.perf_counter()
@@ -302,11 +311,12 @@ def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: flo
             "mid_pressure_pa": p_mid, "mid_hydrostatic_pa": rho_g * depth / 2,
             "mid_error_pct": 100 * (p_mid / (rho_g * depth / 2) - 1),
             "std_pa": float(np.std(v[late, 0])), "wall_seconds": wall, "cpu_seconds": cpu,
-            "settle_time": cfg.settle_time, "max_density_variation": tank.max_density_variation}
+            "settle_time": cfg.settle_time, "max_density_variation": tank.max_density_variation,
+            "coefh": cfg.coefh, "diffusion": cfg.diffusion}
 
 
 def hydrostatic(out, depth: float = 1.1, dps: Sequence[float] = (0.055,), length: float = 2.0,
-                duration: float = 2.0, command: str = "") -> list[dict]:
+                duration: float = 2.0, command: str = "", numerics: tuple = ()) -> list[dict]:
     """Run :func:`hydrostatic_case` per dp (cached like the Table 5 cases) and write hydrostatic.md."""
     from .cache import cache_key, code_version
 
@@ -314,23 +324,28 @@ def hydrostatic(out, depth: float = 1.1, dps: Sequence[float] = (0.055,), length
     rows = []
     for dp in dps:
         params = {"hydrostatic": {"depth": depth, "dp": dp, "length": length, "duration": duration}}
+        if numerics:  # absent without, so the keys of the runs made before the option stay valid
+            params["hydrostatic"]["numerics"] = dict(numerics)
         version = code_version("sph", files=("sph/kernels.py", "sph/cpu.py", "sph/geometry.py", "sph/config.py",
                                              "sph/tank.py", "scene.py", "validation/convergence.py"))
         key = cache_key(params, version)
         r, _ = cache.load(key)
         if r is None:
-            r = hydrostatic_case(depth, dp, length, duration)
+            r = hydrostatic_case(depth, dp, length, duration, numerics)
             r.update(key=key, code_version=version)
             cache.store(key, r, params)
         rows.append(r)
     lines = [f"Made by `{command}`.", ""] if command else []
-    lines += ["| depth (m) | dp (mm) | depth/dp | particles | bottom p (Pa) | rho g h (Pa) | error % | "
-              "mid-depth error % | std (Pa) | CPU s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += ["| depth (m) | dp (mm) | depth/dp | coefh, diffusion | particles | bottom p (Pa) | rho g h (Pa) | "
+              "error % | mid-depth error % | std (Pa) | CPU s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['depth']:g} | {r['dp'] * 1e3:g} | {r['depth'] / r['dp']:.0f} | {r['particles']:,} | "
+        num = f"{r['coefh']:g}, {r['diffusion']}" if "coefh" in r else "2, molteni"
+        lines.append(f"| {r['depth']:g} | {r['dp'] * 1e3:g} | {r['depth'] / r['dp']:.0f} | {num} | {r['particles']:,} | "
                      f"{r['pressure_pa']:.1f} | {r['hydrostatic_pa']:.1f} | {r['error_pct']:+.2f} | "
                      f"{r['mid_error_pct']:+.2f} | {r['std_pa']:.1f} | {r['cpu_seconds']:.1f} |")
     lines += ["", "The paper (h = 1.1 m, dp = 3 mm): 1.87 % error at the bottom sensor.", ""]
     Path(out).mkdir(parents=True, exist_ok=True)
-    (Path(out) / "hydrostatic.md").write_text("\n".join(lines), encoding="utf-8")
+    name = "hydrostatic.md" if not numerics else "hydrostatic_" + "-".join(
+        f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in numerics) + ".md"
+    (Path(out) / name).write_text("\n".join(lines), encoding="utf-8")
     return rows
