@@ -216,6 +216,11 @@ def test_hydrostatic_coarse():
     assert abs(r["mid_error_pct"]) < 4.0
     assert -35.0 < r["error_pct"] < 0.0
     assert r["max_density_variation"] < 0.01
+    # the same tank with the Fourtakas diffusion (and coefh 1.2): the bottom sensor within 2 %
+    # of rho g h (measured +0.77 % over 2 s; the deficit above is the Molteni diffusion's)
+    f = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=(("coefh", 1.2), ("diffusion", "fourtakas")))
+    assert f["diffusion"] == "fourtakas" and f["coefh"] == 1.2
+    assert abs(f["error_pct"]) < 2.0 and abs(f["mid_error_pct"]) < 2.0
 
 
 def test_cli_table5_report_chart(tmp_path, capsys):
