@@ -163,3 +163,17 @@ def test_kobe_constants():
     row = load_table5()[5]
     assert (row.T, row.A, row.h, row.exp_amplitude, row.paper_biesel_amplitude) == pytest.approx(
         (1.95, 0.033, 0.4, 0.0205, 0.0140))
+
+
+def test_stokes_second_order_ratio_limits():
+    """Deep water: a2/a1 -> ka/2 (the Stokes wave's crest a(1 + ka/2)); shallow water:
+    3 ka / (4 (kh)^3) = (3/(32 pi^2)) H L^2/h^3, proportional to the Ursell number."""
+    from wavegym.theory import stokes_second_order_ratio, ursell_number, wavenumber
+
+    T, H = 1.0, 0.02
+    k = float(wavenumber(T, 50.0))
+    assert stokes_second_order_ratio(H, T, 50.0) == pytest.approx(k * H / 4, rel=1e-6)
+    T, h = 20.0, 0.5
+    k = float(wavenumber(T, h))
+    U = float(ursell_number(H, T, h))
+    assert stokes_second_order_ratio(H, T, h) == pytest.approx(3 * U / (32 * math.pi ** 2), rel=0.01)

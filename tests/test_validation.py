@@ -337,3 +337,25 @@ def test_obstacle_sharpens_and_pitches_the_wave_over_the_box(tmp_path, capsys):
     assert "nothing/summary.json: missing" in capsys.readouterr().err
     with pytest.raises(ValueError, match="gauge.*p_bottom"):
         compare(runs["box"], runs["flat"], ["p_bottom"])
+
+
+def test_tier_map_rows_agree_with_the_planner_and_theory(linear_steady, tmp_path):
+    """The tier map's per-case measures are the theory's, its linear/SPH flag is the
+    planner's auto tier, and the linear tier's error is not explained by nonlinearity
+    on these cases (|r| < 0.5 for H/L, Ursell and a2/a1; measured 0.12, 0.21, 0.25):
+    it is a near-constant +10 % over the experiment."""
+    from wavegym.plan import plan as make_plan
+    from wavegym.scene import load_scene
+    from wavegym.validation import tier_map as M
+
+    rs = M.rows(linear_steady)
+    assert len(rs) == 18
+    for r in rs:
+        assert r["stokes_a2_a1"] == pytest.approx(float(theory.stokes_second_order_ratio(r["H"], r["T"], r["h"])))
+        assert r["planner_linear"] == (make_plan(load_scene(r["scene"]), model="auto").tier == "linear")
+    s = M.summary(rs)
+    assert s["inside"] + s["outside"] == 18 and s["inside"] >= 1
+    for k in ("corr_steepness", "corr_ursell", "corr_stokes"):
+        assert abs(s[k]) < 0.5, s
+    assert 8.0 < s["mean_signed_error_pct"] < 12.0
+    assert main(["validate", "tier-map", "--out", str(tmp_path), "--figure", str(tmp_path / "m.png")]) == 2  # no cache

@@ -215,6 +215,18 @@ def viscous_decay_rate(T, h, nu, g: float = G):
     return _out(2.0 * nu * k ** 2)
 
 
+def stokes_second_order_ratio(H, T, h, g: float = G):
+    """a2 / a1 of a second-order Stokes wave of height H: the bound second harmonic
+    (ka/4) cosh kh (2 + cosh 2kh) / sinh^3 kh, a = H/2.  The crest of the wave sits
+    that fraction above the first-order amplitude, the trough that fraction above
+    minus it; it grows like the Ursell number in shallow water."""
+    k = np.asarray(wavenumber(T, h, g))
+    h_arr = _check_positive("h", h)
+    a = np.asarray(H, dtype=float) / 2.0
+    kh = k * h_arr
+    return _out(a * k / 4.0 * np.cosh(kh) * (2.0 + np.cosh(2.0 * kh)) / np.sinh(kh) ** 3)
+
+
 def wave_steepness(H, T, h, g: float = G):
     """Steepness H / L (the breaking limit is about 1/7 in deep water)."""
     return _out(np.asarray(H, dtype=float) / np.asarray(wavelength(T, h, g)))

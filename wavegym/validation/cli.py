@@ -102,6 +102,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     ob.add_argument("--out", type=Path, default=None, help="folder for obstacle.md (default: box_run's parent)")
     ob.add_argument("--figure", type=Path, default=None, help="PNG of the mean waves")
 
+    tm = sub.add_parser("tier-map", help="the linear tier's error against steepness, Ursell number and Stokes a2/a1",
+                        description="From cached linear-tier Table 5 results: error against the experiment per "
+                                    "case against measures of nonlinearity, beside the paper's SPH, with the "
+                                    "planner's tier limits; writes tier_map.md (and a figure).")
+    tm.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the table5 output folder to read and write")
+    tm.add_argument("--figure", type=Path, default=None)
+
     bc = sub.add_parser("bench-chart", help="particle-steps/s against particle count from `wavegym bench --json`",
                         description="Reads one or more JSON files written by the benchmark's --json/--out.")
     bc.add_argument("bench_json", nargs="+", type=Path)
@@ -111,11 +118,12 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     what = getattr(args, "validate_command", None)
     if what is None:
-        print("wavegym validate: choose one of table5, report, convergence, hydrostatic, chart, bench-chart, obstacle "
+        print("wavegym validate: choose one of table5, report, convergence, hydrostatic, chart, bench-chart, obstacle, tier-map "
               "(wavegym validate -h)", file=sys.stderr)
         return 2
     return {"table5": _table5, "report": _report, "convergence": _convergence, "hydrostatic": _hydrostatic, "chart": _chart,
-            "bench-chart": _bench_chart, "obstacle": _obstacle}[what](args)
+            "bench-chart": _bench_chart, "obstacle": _obstacle,
+            "tier-map": _tier_map}[what](args)
 
 
 def _log(msg: str) -> None:
@@ -267,4 +275,22 @@ def _obstacle(args) -> int:
     if args.figure:
         print(f"figure: {O.plot(args.figure, rows)}")
     print(f"table: {md}")
+    return 0
+
+
+def _tier_map(args) -> int:
+    from . import tier_map as M
+    from .charts import load_results, table5_results
+
+    rs = M.rows(table5_results(load_results(args.out)))
+    if not rs:
+        print(f"no cached linear-tier Table 5 results under {args.out}/cache", file=sys.stderr)
+        return 2
+    s = M.summary(rs)
+    (args.out / "tier_map.md").write_text(M.markdown(rs, s, command=_command_line()), encoding="utf-8")
+    print(f"{s['cases']} cases: |error| against H/L r = {s['corr_steepness']:.2f}, Ursell r = {s['corr_ursell']:.2f}, "
+          f"Stokes a2/a1 r = {s['corr_stokes']:.2f}; mean signed error {s['mean_signed_error_pct']:+.1f} %")
+    if args.figure:
+        print(f"figure: {M.plot(args.figure, rs)}")
+    print(f"table: {args.out / 'tier_map.md'}")
     return 0
