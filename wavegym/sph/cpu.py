@@ -16,17 +16,23 @@ import numpy as np
 from numba import prange
 
 from . import kernels as K
+from . import stages
 
 _inline = nb.njit(inline="always", cache=True, fastmath=False)
 w_kernel = _inline(K.wendland_w)
 grad_factor = _inline(K.wendland_grad_factor)
 tait = _inline(K.tait_pressure)
 sound = _inline(K.sound_speed)
-viscosity = _inline(K.monaghan_viscosity)
-hydro_drho = _inline(K.hydrostatic_density_difference)
-sponge = _inline(K.damping_factor)
 
 FLUID = 0
+
+# the per-particle stages shared line for line with the CUDA twin (stages.py)
+_S = stages.build(_inline)
+predictor_particle = _S["predictor"]
+corrector_particle = _S["corrector"]
+verlet_kick_drift_particle = _S["verlet_kick_drift"]
+verlet_kick_particle = _S["verlet_kick"]
+pressure_at_point = _S["pressure_at"]
 
 jit = nb.njit(cache=True)
 pjit = nb.njit(cache=True, parallel=True)
@@ -220,80 +226,30 @@ def step_limits(ax, az, drho, rho, visc_max, kind, rho0, n_chunks, out):
 def predictor(x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt2,
               piston_dx, piston_u, rho0):
     for i in prange(x.shape[0]):
-        x0[i] = x[i]
-        z0[i] = z[i]
-        u0[i] = u[i]
-        w0[i] = w[i]
-        r0[i] = rho[i]
-        k = kind[i]
-        rho[i] = rho[i] + dt2 * drho[i]
-        if k == FLUID:
-            x[i] = x[i] + dt2 * u[i]
-            z[i] = z[i] + dt2 * w[i]
-            u[i] = u[i] + dt2 * ax[i]
-            w[i] = w[i] + dt2 * az[i]
-        else:
-            if rho[i] < rho0:
-                rho[i] = rho0
-            if k == 2:
-                x[i] = x[i] + piston_dx
-                u[i] = piston_u
+        predictor_particle(i, x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt2, piston_dx, piston_u,
+                           rho0)
 
 
 @pjit
 def corrector(x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt,
               piston_dx, piston_u, rho0, damp_x0, damp_x1, beta):
     for i in prange(x.shape[0]):
-        k = kind[i]
-        # rho^{n+1} = rho^n (2 - eps)/(2 + eps), eps = -(drho/rho)^{n+1/2} dt
-        eps = -drho[i] / rho[i] * dt
-        rho[i] = r0[i] * (2.0 - eps) / (2.0 + eps)
-        if k == FLUID:
-            un = u0[i] + dt * ax[i]
-            wn = w0[i] + dt * az[i]
-            x[i] = x0[i] + 0.5 * dt * (un + u0[i])
-            z[i] = z0[i] + 0.5 * dt * (wn + w0[i])
-            f = sponge(x[i], damp_x0, damp_x1, dt, beta)
-            u[i] = un * f
-            w[i] = wn * f
-        else:
-            if rho[i] < rho0:
-                rho[i] = rho0
-            if k == 2:
-                x[i] = x[i] + piston_dx
-                u[i] = piston_u
+        corrector_particle(i, x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt, piston_dx, piston_u,
+                           rho0, damp_x0, damp_x1, beta)
 
 
 @pjit
 def verlet_kick_drift(x, z, u, w, rho, kind, ax, az, drho, dt, piston_dx, piston_u, rho0):
     """First half of a kick-drift-kick step: u += dt/2 a, x += dt u, rho += dt/2 drho."""
     for i in prange(x.shape[0]):
-        k = kind[i]
-        rho[i] = rho[i] + 0.5 * dt * drho[i]
-        if k == FLUID:
-            u[i] = u[i] + 0.5 * dt * ax[i]
-            w[i] = w[i] + 0.5 * dt * az[i]
-            x[i] = x[i] + dt * u[i]
-            z[i] = z[i] + dt * w[i]
-        else:
-            if rho[i] < rho0:
-                rho[i] = rho0
-            if k == 2:
-                x[i] = x[i] + piston_dx
-                u[i] = piston_u
+        verlet_kick_drift_particle(i, x, z, u, w, rho, kind, ax, az, drho, dt, piston_dx, piston_u, rho0)
 
 
 @pjit
 def verlet_kick(u, w, rho, kind, x, ax, az, drho, dt, rho0, damp_x0, damp_x1, beta):
     """Second half: u += dt/2 a(new), rho += dt/2 drho(new), then the sponge."""
     for i in prange(u.shape[0]):
-        rho[i] = rho[i] + 0.5 * dt * drho[i]
-        if kind[i] == FLUID:
-            f = sponge(x[i], damp_x0, damp_x1, dt, beta)
-            u[i] = (u[i] + 0.5 * dt * ax[i]) * f
-            w[i] = (w[i] + 0.5 * dt * az[i]) * f
-        elif rho[i] < rho0:
-            rho[i] = rho0
+        verlet_kick_particle(i, u, w, rho, kind, x, ax, az, drho, dt, rho0, damp_x0, damp_x1, beta)
 
 
 # --------------------------------------------------------------------------
@@ -343,55 +299,9 @@ def surface_from_fraction(frac, dz):
 @jit
 def pressure_at(xp, zp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz,
                 mass, h, alpha_d, rho0, B, gamma):
-    """Pressure at (xp, zp) from the fluid particles: Shepard-normalised kernel
-    interpolation with a first-order (linear moving-least-squares) correction,
-    so that a sensor on a wall reads the wall's pressure rather than the
-    average of the particles above it.  Falls back to plain Shepard where the
-    correction is ill-posed; returns 0 (gauge) where no fluid is near."""
-    h_inv = 1.0 / h
-    two_h = 2.0 * h
-    m00 = m01 = m02 = m11 = m12 = m22 = 0.0
-    b0s = b1s = b2s = 0.0
-    cx0 = int((xp - two_h - xmin) * inv_cell)
-    cx1 = int((xp + two_h - xmin) * inv_cell)
-    cz0 = int((zp - two_h - zmin) * inv_cell)
-    cz1 = int((zp + two_h - zmin) * inv_cell)
-    cz0 = max(cz0, 0)
-    cz1 = min(cz1, ncz - 1)
-    if cz1 < cz0:
-        return 0.0
-    for ccx in range(max(cx0, 0), min(cx1 + 1, ncx)):
-        for b in range(cell_start[ccx * ncz + cz0], cell_start[ccx * ncz + cz1 + 1]):
-            if kind[b] != FLUID:
-                continue
-            dx = x[b] - xp
-            dz = z[b] - zp
-            r = np.sqrt(dx * dx + dz * dz)
-            if r >= two_h:
-                continue
-            wv = mass / rho[b] * w_kernel(r, h_inv, alpha_d)
-            p = tait(rho[b], rho0, B, gamma)
-            m00 += wv
-            m01 += wv * dx
-            m02 += wv * dz
-            m11 += wv * dx * dx
-            m12 += wv * dx * dz
-            m22 += wv * dz * dz
-            b0s += wv * p
-            b1s += wv * p * dx
-            b2s += wv * p * dz
-    if m00 < 1e-3:
-        return 0.0
-    shepard = b0s / m00
-    # solve the symmetric 3x3 system M [a, gx, gz] = b for the value a
-    c00 = m11 * m22 - m12 * m12
-    c01 = m02 * m12 - m01 * m22
-    c02 = m01 * m12 - m02 * m11
-    det = m00 * c00 + m01 * c01 + m02 * c02
-    scale = m00 * (m11 + m22)
-    if scale <= 0.0 or abs(det) < 1e-6 * scale * (m11 + m22) or m00 < 0.2:
-        return shepard
-    return (c00 * b0s + c01 * b1s + c02 * b2s) / det
+    """Pressure at (xp, zp): :func:`wavegym.sph.stages.build`'s ``pressure_at``."""
+    return pressure_at_point(xp, zp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz,
+                             mass, h, alpha_d, rho0, B, gamma)
 
 
 @jit

@@ -5,7 +5,10 @@ The module-level functions below have the signatures of their namesakes in
 state on the device and lets :class:`~wavegym.sph.tank.SPHTank` sequence these
 functions exactly as it sequences the CPU kernels.  The pair physics is the
 same source: :mod:`wavegym.sph.kernels` compiled with
-``cuda.jit(device=True)``.
+``cuda.jit(device=True)``; the time-integration stages and the pressure
+read-out are the same lines too (:mod:`wavegym.sph.stages`, compiled for each
+backend), so only the interaction's pair loop, the sort and the reductions are
+written per device.
 
 Kernels run one thread per particle (grid-stride loops, so the same code runs
 with a handful of threads in Numba's CUDA simulator).  Sorting by cell is a
@@ -41,6 +44,7 @@ from numba import cuda, float64, int32
 from ..errors import SimulationDiverged
 from . import cpu as C
 from . import kernels as K
+from . import stages
 from .backends import BackendUnavailable, cuda_status
 from .geometry import FLUID
 from .tank import SPHTank
@@ -64,7 +68,14 @@ w_kernel = _dev(K.wendland_w)
 grad_factor = _dev(K.wendland_grad_factor)
 tait = _dev(K.tait_pressure)
 sound = _dev(K.sound_speed)
-sponge = _dev(K.damping_factor)
+
+# the per-particle stages shared line for line with the CPU (stages.py)
+_S = stages.build(_dev)
+predictor_particle = _S["predictor"]
+corrector_particle = _S["corrector"]
+verlet_kick_drift_particle = _S["verlet_kick_drift"]
+verlet_kick_particle = _S["verlet_kick"]
+pressure_at_point = _S["pressure_at"]
 
 # flags (float64 device array): 0 max |a|^2 of fluid, 1 max viscous rate mu,
 # 2 max |rho/rho0 - 1| of fluid, 3 NaN count, 4 particles outside the grid,
@@ -375,77 +386,28 @@ def _step_limits(ax, az, drho, rho, visc_max, kind, rho0, flags):
 @cuda.jit
 def _predictor(x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt2, piston_dx, piston_u, rho0):
     for i in range(cuda.grid(1), x.shape[0], cuda.gridsize(1)):
-        x0[i] = x[i]
-        z0[i] = z[i]
-        u0[i] = u[i]
-        w0[i] = w[i]
-        r0[i] = rho[i]
-        k = kind[i]
-        rho[i] = rho[i] + dt2 * drho[i]
-        if k == FLUID:
-            x[i] = x[i] + dt2 * u[i]
-            z[i] = z[i] + dt2 * w[i]
-            u[i] = u[i] + dt2 * ax[i]
-            w[i] = w[i] + dt2 * az[i]
-        else:
-            if rho[i] < rho0:
-                rho[i] = rho0
-            if k == 2:
-                x[i] = x[i] + piston_dx
-                u[i] = piston_u
+        predictor_particle(i, x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt2, piston_dx, piston_u,
+                           rho0)
 
 
 @cuda.jit
 def _corrector(x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt, piston_dx, piston_u, rho0,
                damp_x0, damp_x1, beta):
     for i in range(cuda.grid(1), x.shape[0], cuda.gridsize(1)):
-        k = kind[i]
-        eps = -drho[i] / rho[i] * dt
-        rho[i] = r0[i] * (2.0 - eps) / (2.0 + eps)
-        if k == FLUID:
-            un = u0[i] + dt * ax[i]
-            wn = w0[i] + dt * az[i]
-            x[i] = x0[i] + 0.5 * dt * (un + u0[i])
-            z[i] = z0[i] + 0.5 * dt * (wn + w0[i])
-            f = sponge(x[i], damp_x0, damp_x1, dt, beta)
-            u[i] = un * f
-            w[i] = wn * f
-        else:
-            if rho[i] < rho0:
-                rho[i] = rho0
-            if k == 2:
-                x[i] = x[i] + piston_dx
-                u[i] = piston_u
+        corrector_particle(i, x, z, u, w, rho, kind, ax, az, drho, x0, z0, u0, w0, r0, dt, piston_dx, piston_u,
+                           rho0, damp_x0, damp_x1, beta)
 
 
 @cuda.jit
 def _verlet_kick_drift(x, z, u, w, rho, kind, ax, az, drho, dt, piston_dx, piston_u, rho0):
     for i in range(cuda.grid(1), x.shape[0], cuda.gridsize(1)):
-        k = kind[i]
-        rho[i] = rho[i] + 0.5 * dt * drho[i]
-        if k == FLUID:
-            u[i] = u[i] + 0.5 * dt * ax[i]
-            w[i] = w[i] + 0.5 * dt * az[i]
-            x[i] = x[i] + dt * u[i]
-            z[i] = z[i] + dt * w[i]
-        else:
-            if rho[i] < rho0:
-                rho[i] = rho0
-            if k == 2:
-                x[i] = x[i] + piston_dx
-                u[i] = piston_u
+        verlet_kick_drift_particle(i, x, z, u, w, rho, kind, ax, az, drho, dt, piston_dx, piston_u, rho0)
 
 
 @cuda.jit
 def _verlet_kick(u, w, rho, kind, x, ax, az, drho, dt, rho0, damp_x0, damp_x1, beta):
     for i in range(cuda.grid(1), u.shape[0], cuda.gridsize(1)):
-        rho[i] = rho[i] + 0.5 * dt * drho[i]
-        if kind[i] == FLUID:
-            f = sponge(x[i], damp_x0, damp_x1, dt, beta)
-            u[i] = (u[i] + 0.5 * dt * ax[i]) * f
-            w[i] = (w[i] + 0.5 * dt * az[i]) * f
-        elif rho[i] < rho0:
-            rho[i] = rho0
+        verlet_kick_particle(i, u, w, rho, kind, x, ax, az, drho, dt, rho0, damp_x0, damp_x1, beta)
 
 
 # --------------------------------------------------------------------------
@@ -486,57 +448,8 @@ def _pressure_at(xp, zp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx,
     """cpu.pressure_at on one thread (a probe reads ~100 particles)."""
     if cuda.grid(1) != 0:
         return
-    h_inv = 1.0 / h
-    two_h = 2.0 * h
-    m00 = 0.0
-    m01 = 0.0
-    m02 = 0.0
-    m11 = 0.0
-    m12 = 0.0
-    m22 = 0.0
-    b0s = 0.0
-    b1s = 0.0
-    b2s = 0.0
-    cx0 = int((xp - two_h - xmin) * inv_cell)
-    cx1 = int((xp + two_h - xmin) * inv_cell)
-    cz0 = max(int((zp - two_h - zmin) * inv_cell), 0)
-    cz1 = min(int((zp + two_h - zmin) * inv_cell), ncz - 1)
-    if cz1 < cz0:
-        out[0] = 0.0
-        return
-    for ccx in range(max(cx0, 0), min(cx1 + 1, ncx)):
-        for b in range(cell_start[ccx * ncz + cz0], cell_start[ccx * ncz + cz1 + 1]):
-            if kind[b] != FLUID:
-                continue
-            dx = x[b] - xp
-            dz = z[b] - zp
-            r = math.sqrt(dx * dx + dz * dz)
-            if r >= two_h:
-                continue
-            wv = mass / rho[b] * w_kernel(r, h_inv, alpha_d)
-            p = tait(rho[b], rho0, B, gamma)
-            m00 += wv
-            m01 += wv * dx
-            m02 += wv * dz
-            m11 += wv * dx * dx
-            m12 += wv * dx * dz
-            m22 += wv * dz * dz
-            b0s += wv * p
-            b1s += wv * p * dx
-            b2s += wv * p * dz
-    if m00 < 1e-3:
-        out[0] = 0.0
-        return
-    shepard = b0s / m00
-    c00 = m11 * m22 - m12 * m12
-    c01 = m02 * m12 - m01 * m22
-    c02 = m01 * m12 - m02 * m11
-    det = m00 * c00 + m01 * c01 + m02 * c02
-    scale = m00 * (m11 + m22)
-    if scale <= 0.0 or abs(det) < 1e-6 * scale * (m11 + m22) or m00 < 0.2:
-        out[0] = shepard
-    else:
-        out[0] = (c00 * b0s + c01 * b1s + c02 * b2s) / det
+    out[0] = pressure_at_point(xp, zp, x, z, rho, kind, cell_start, xmin, zmin, inv_cell, ncx, ncz,
+                               mass, h, alpha_d, rho0, B, gamma)
 
 
 @cuda.jit
