@@ -292,6 +292,16 @@ def test_error_vs_cost_chart_with_sph(tmp_path, linear_steady):
     assert table5_results([r, only]) == [r]
     fig = error_vs_cost(tmp_path / "e.png", list(linear_steady) + [r, only])
     assert fig.stat().st_size > 10_000
+    # the same dp under other numerics is its own point, with its own range
+    from wavegym.validation.charts import chart_points
+
+    other = dict(r, error_pct=-50.0, cpu_seconds=2 * r["cpu_seconds"],
+                 spec=dict(r["spec"], numerics={"coefh": 1.2, "diffusion": "fourtakas"}))
+    pts = {p["group"]: p for p in chart_points([r, other])}
+    assert len(pts) == 2
+    mine = pts[T.group_label(other)]
+    assert (mine["mean"], mine["min"], mine["max"], mine["cases"]) == (50.0, 50.0, 50.0, 1)
+    assert mine["cpu_seconds"] == 2 * r["cpu_seconds"] and "fourtakas" in mine["group"]
 
 
 def _tiny_variant(tmp_path, name, box: bool):

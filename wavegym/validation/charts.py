@@ -5,7 +5,7 @@ from pathlib import Path
 from typing import Sequence
 
 from .cache import CaseCache
-from .table5 import PAPER_SPH_GPU_HOURS, PAPER_SPH_MAX_ERROR, PAPER_SPH_MEAN_ERROR, summarise
+from .table5 import PAPER_SPH_GPU_HOURS, PAPER_SPH_MAX_ERROR, PAPER_SPH_MEAN_ERROR, group_label, summarise
 
 
 def load_results(outs) -> list[dict]:
@@ -28,24 +28,33 @@ def table5_results(results: Sequence[dict]) -> list[dict]:
     return [r for r in results if r.get("exp_amplitude") is not None and not r.get("spec", {}).get("only_gauges")]
 
 
+def chart_points(results: Sequence[dict]) -> list[dict]:
+    """The error-vs-cost chart's points: per tier x resolution (x numerics), the mean CPU-seconds
+    per case and the mean, smallest and largest |error| over its cases."""
+    rs = table5_results(results)
+    points = []
+    for g in summarise(rs):
+        if g["mean_abs_error_pct"] is None:
+            continue
+        errs = [abs(r["error_pct"]) for r in rs if group_label(r) == g["group"] and r.get("error_pct") is not None]
+        points.append({"group": g["group"], "tier": g["tier"], "cases": g["with_amplitude"],
+                       "cpu_seconds": g["mean_cpu_seconds"], "mean": g["mean_abs_error_pct"],
+                       "min": min(errs), "max": max(errs)})
+    return points
+
+
 def error_vs_cost(path, results: Sequence[dict]) -> Path:
     """Mean |error| vs the experiment (y) against CPU-seconds per case (x, log), one point per
     tier x resolution, with the range (min-max) over its cases, and the paper's DualSPHysics point."""
     from ..outputs import _pyplot, save_figure
 
     plt = _pyplot()
-    rs = table5_results(results)
-    groups = [g for g in summarise(rs) if g["mean_abs_error_pct"] is not None]
     fig, ax = plt.subplots(figsize=(7.2, 4.6))
-    for g in groups:
-        members = [r for r in rs if (r["tier"], r["dp"]) == (g["tier"], g["dp"]) and r.get("error_pct") is not None]
-        errs = [abs(r["error_pct"]) for r in members]
-        x = g["mean_cpu_seconds"]
+    for g in chart_points(results):
         marker = "s" if g["tier"] == "linear" else "o"
-        ax.errorbar([x], [g["mean_abs_error_pct"]], yerr=[[g["mean_abs_error_pct"] - min(errs)],
-                                                          [max(errs) - g["mean_abs_error_pct"]]],
+        ax.errorbar([g["cpu_seconds"]], [g["mean"]], yerr=[[g["mean"] - g["min"]], [g["max"] - g["mean"]]],
                     fmt=marker, capsize=3, ms=7,
-                    label=f"{g['group']} ({g['with_amplitude']} case{'s' if g['with_amplitude'] != 1 else ''})")
+                    label=f"{g['group']} ({g['cases']} case{'s' if g['cases'] != 1 else ''})")
     gpu_s = PAPER_SPH_GPU_HOURS * 3600.0
     ax.errorbar([gpu_s], [PAPER_SPH_MEAN_ERROR], yerr=[[0], [PAPER_SPH_MAX_ERROR - PAPER_SPH_MEAN_ERROR]], fmt="*",
                 ms=12, color="k", capsize=3, label=f"paper: DualSPHysics dp 3 mm, {PAPER_SPH_GPU_HOURS:g} GPU-h/case "
