@@ -281,13 +281,18 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     assert dps[0] > dps[1] > dps[2]
     for x, dp in zip((2.0, 8.0, 24.6), dps):
         assert 1 - planmod.travel_loss(dp, x, 1.15, 0.4, **num).ratio == pytest.approx(planmod.DECAY_BUDGET, rel=1e-3)
-    # the Kobe T = 1.15 s scenes (the paper's numerics): the distance sets dp, finer than H/dp >= 10
-    p = plan(load_scene("kobe_T1.15_A50.5_h0.40"))
+    # the steep Kobe T = 1.15 s case: the distance sets dp, finer than H/dp >= 10 asks
+    scene = load_scene("kobe_T1.15_A50.5_h0.40")
+    p = plan(scene)
     assert "height lost by 24.6 m" in " ".join(p.reasons) and p.dp < p.wave_height / planmod.WAVE_HEIGHT_PER_DP
-    assert p.dp == pytest.approx(0.0034, abs=0.0002)
-    # an explicit coarse dp is told how much of the wave will arrive
-    coarse = plan(load_scene("kobe_T1.15_A50.5_h0.40"), dp=0.04)
-    assert any("arrive at 24.6 m with 10%" in w for w in coarse.warnings)
+    own = dict(coefh=scene.numerics.coefh, diffusion=scene.numerics.diffusion, alpha=scene.numerics.alpha,
+               coefsound=scene.numerics.coefsound)
+    assert p.dp == pytest.approx(planmod._round_down(planmod.dp_for_travel(24.6, 1.15, 0.4, **own)))
+    # an explicit coarse dp is told how much of the wave will arrive (at 40 mm 0.39 was measured)
+    coarse = plan(scene, dp=0.04)
+    expect = planmod.travel_loss(0.04, 24.6, 1.15, 0.4, **own).ratio
+    assert 0.35 < expect < 0.45
+    assert any(f"arrive at 24.6 m with {expect:.0%}" in w for w in coarse.warnings), coarse.warnings
 
 
 def test_default_scene_expected_height_against_its_measured_run():

@@ -74,7 +74,9 @@ def test_every_shipped_scene_loads_and_the_kobe_matrix_is_complete():
         assert {(p.kind, p.x, p.z) for p in s.probes} == {("elevation", 24.6, 0.0), ("pressure", 24.6, 0.0)}
         # the ramp stands in for the records' gradual start: a few periods
         assert 2 <= s.waves.ramp_time / s.waves.period <= 5
-        assert s.numerics.coefh == 2.0 and s.numerics.cfl == 0.3 and s.numerics.dp is None
+        # the paper's Table 3 (CFL 0.3, alpha 1e-4) with coefh 1.2 and Fourtakas diffusion
+        assert s.numerics.coefh == 1.2 and s.numerics.diffusion == "fourtakas" and s.numerics.dp is None
+        assert s.numerics.cfl == 0.3 and s.numerics.alpha == 1e-4
         cases.add((s.waves.period, round(s.waves.amplitude * 1e3, 1), s.tank.depth))
     assert cases == {(T, A, h) for T in KOBE_T for A in KOBE_A for h in KOBE_H}
     for name in ("still_water", "training", "tiny", "default", "kobe_obstacle_T1.15_A50.5_h0.60"):

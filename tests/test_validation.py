@@ -209,16 +209,19 @@ def test_decay_fit():
 
 
 def test_hydrostatic_coarse():
-    r = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0)
-    assert r["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
+    """The still 1.1 m tank at depth/dp = 10 with the paper's numerics (coefh 2, Molteni) and
+    with the Kobe scenes' (coefh 1.2, Fourtakas)."""
+    paper = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=(("coefh", 2.0), ("diffusion", "molteni")))
+    assert paper["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
+    assert paper["diffusion"] == "molteni" and paper["coefh"] == 2.0
     # mid-depth at depth/dp = 10: within 4 % of rho g h/2 (measured -2.1 % with a 1 s settle, -2.7 % with
-    # the 2 s one); the bottom sensor reads low (its kernel is cut by the wall)
-    assert abs(r["mid_error_pct"]) < 4.0
-    assert -35.0 < r["error_pct"] < 0.0
-    assert r["max_density_variation"] < 0.01
-    # the same tank with the Fourtakas diffusion (and coefh 1.2): the bottom sensor within 2 %
-    # of rho g h (measured +0.77 % over 2 s; the deficit above is the Molteni diffusion's)
-    f = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=(("coefh", 1.2), ("diffusion", "fourtakas")))
+    # the 2 s one); the bottom sensor reads low: the Molteni diffusion drains the density next to the bottom
+    assert abs(paper["mid_error_pct"]) < 4.0
+    assert -35.0 < paper["error_pct"] < -10.0
+    assert paper["max_density_variation"] < 0.01
+    # the Fourtakas diffusion leaves the hydrostatic part alone: the bottom sensor within 2 %
+    # of rho g h (measured +0.77 % over 2 s)
+    f = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0)
     assert f["diffusion"] == "fourtakas" and f["coefh"] == 1.2
     assert abs(f["error_pct"]) < 2.0 and abs(f["mid_error_pct"]) < 2.0
 
