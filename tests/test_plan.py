@@ -81,13 +81,15 @@ def test_obstacle_end_not_the_probe_sets_the_cut():
 
 
 def test_dp_from_the_wave_height_rule():
-    p = plan(load_scene(KOBE))
-    H = hand_biesel_height(1.95, 0.033, 0.4)  # 46.0 mm
+    # the small T = 1.95 s wave: H/dp >= 10 asks for finer than the distance does
+    p = plan(load_scene("kobe_T1.95_A16.5_h0.40"))
+    H = hand_biesel_height(1.95, 0.0165, 0.4)  # 23.0 mm
     assert p.wave_height == pytest.approx(H, rel=1e-6)
-    # the coarsest tidy dp with H/dp >= 10: 4.5 mm
+    # the coarsest tidy dp with H/dp >= 10: 2.2 mm
     assert H / p.dp >= planmod.WAVE_HEIGHT_PER_DP
     assert p.dp >= 0.9 * H / planmod.WAVE_HEIGHT_PER_DP
-    assert p.dp == pytest.approx(0.0045)
+    assert p.dp == pytest.approx(0.0022)
+    assert "the coarsest that meets H/dp >= 10" in " ".join(p.reasons)
 
 
 def test_dp_from_the_depth_rule_when_there_is_no_wave():
@@ -221,7 +223,8 @@ def test_plan_json_has_the_interface_keys():
 
 def test_describe_says_what_and_why():
     text = plan(load_scene(KOBE)).describe()
-    for needle in ("sph tier", "dp = 4.5 mm", "H/dp >= 10", "damping zone", "front at the farthest probe", "cost"):
+    for needle in ("sph tier", "dp = 4.3 mm", "height lost by 24.6 m <= 5%", "expected SPH height at 24.6 m",
+                   "damping zone", "front at the farthest probe", "cost"):
         assert needle in text
 
 
@@ -256,7 +259,8 @@ def load_scene_text(name: str) -> str:
 def test_travel_loss_reproduces_the_measured_kobe_decay_and_the_viscous_damping():
     """The planner's height-loss model against what was measured on the Kobe
     T1.15 A50.5 h0.40 case at dp 40 mm, alpha 1e-4, SPH/linear at 24.6 m:
-    coefh 1.2 + Fourtakas 26.3/67.5 mm = 0.39 (docs/validation/sph_fourtakas),
+    coefh 1.2 + Fourtakas 26.3/67.5 mm = 0.39 (docs/validation/sph_fourtakas; 0.43 at
+    dp 33 mm, 0.51 at 27 mm),
     the paper's coefh 2.0 + Molteni 7.8/66.0 = 0.12 (docs/validation/sph).  Its
     viscous part is the artificial viscosity's 2 nu k^2 damping, which the
     regular-wave check measured as -2.7 % over half a wavelength (-2.6 % predicted)."""
@@ -265,14 +269,17 @@ def test_travel_loss_reproduces_the_measured_kobe_decay_and_the_viscous_damping(
     paper = planmod.travel_loss(0.04, 24.6, coefh=2.0, diffusion="molteni", **kobe)
     assert ours.ratio == pytest.approx(0.39, abs=0.03)
     assert paper.ratio == pytest.approx(0.12, abs=0.04)
-    assert ours.viscous > 0.97 and ours.factor == 1.0
+    assert ours.viscous > 0.97 and ours.basis == "fitted at dp 40, 33, 27 mm"
     # alpha 0.01 over 0.5 L of the T = 0.9 s, h = 0.2 m wave at dp 1 cm
     L = theory.wavelength(0.9, 0.2)
     wave = planmod.travel_loss(0.01, 0.5 * L, T=0.9, h=0.2, coefh=1.2, diffusion="fourtakas", alpha=0.01,
                                coefsound=20.0)
     assert 1 - wave.viscous == pytest.approx(0.026, abs=0.002)
     # unmeasured numerics: the default's decay, and it says so
-    assert planmod.travel_loss(0.04, 24.6, coefh=1.5, diffusion="fourtakas", **kobe).factor is None
+    assert planmod.travel_loss(0.04, 24.6, coefh=1.5, diffusion="fourtakas", **kobe).basis is None
+    # and at the other two resolutions run: 33 mm 0.430, 27 mm 0.510 measured
+    assert planmod.travel_loss(0.033, 24.6, coefh=1.2, diffusion="fourtakas", **kobe).ratio == pytest.approx(0.43, abs=0.03)
+    assert planmod.travel_loss(0.027, 24.6, coefh=1.2, diffusion="fourtakas", **kobe).ratio == pytest.approx(0.51, abs=0.03)
 
 
 def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
@@ -296,10 +303,14 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
 
 
 def test_default_scene_expected_height_against_its_measured_run():
-    """The quick-start run (default scene, dp 20 mm, alpha 0.01) measured 31.0 mm
-    against 39.0 mm linear at 2.75 m (0.80, README); the planner expects 0.78,
-    mostly the artificial viscosity's loss, which it warns about."""
+    """The quick-start run (default scene, dp 20 mm, alpha 0.01, gauge at 2 L) measured
+    31.0 mm against 39.0 mm linear (0.80, README).  The planner's model, fitted on the Kobe
+    case, expects 0.71 there: it errs towards more loss on this other wave and depth
+    (so towards finer dp), and says the artificial viscosity takes most of it."""
     p = plan(load_scene("default"))
-    text = " ".join(p.reasons)
-    assert "expected SPH height at 2.75 m: 78%" in text
+    scene = load_scene("default")
+    loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.01, coefsound=20.0)
+    assert 0.65 < loss.ratio <= 0.80 and loss.viscous < loss.numerical
+    assert f"expected SPH height at 2.75 m: {loss.ratio:.0%}" in " ".join(p.reasons)
     assert any("artificial viscosity alone" in w for w in p.warnings)
+    assert scene.numerics.dp == 0.02

@@ -53,20 +53,24 @@ DEPTH_PER_DP_FLOOR = 10.0
 
 # --- resolution for the distance travelled ----------------------------------------------
 #: SPH loses wave height as the wave travels, faster at coarser dp.  Model: the
-#: height at x is the linear tier's times (1 - d)^(x/L) times the artificial
-#: viscosity's exp(-2 nu k^2 x / cg) (nu = alpha h c0 / 8, :func:`theory.viscous_decay_rate`),
-#: with the numerical decay per wavelength d = DECAY_AT_REF * ((dp/L) / DECAY_REF_DP_OVER_L)
-#: ** DECAY_EXPONENT for the default numerics (coefh 1.2, Fourtakas delta-SPH), fitted on
-#: the Kobe T = 1.15 s, A = 50.5 mm, h = 0.4 m case with gauges from 2 to 24.6 m at
-#: alpha = 1e-4 (docs/validation/sph_fourtakas).  One wavelength and one height were
-#: measured: the scaling with dp/L is an assumption for other waves.
+#: height at x is the linear tier's times (1 - g) (1 - d)^(x/L) times the artificial
+#: viscosity's exp(-2 nu k^2 x / cg) (nu = alpha h c0 / 8, :func:`theory.viscous_decay_rate`).
+#: d is the numerical decay per wavelength, g the loss already there near the piston (the
+#: intercept of the decay fit), each a power of dp/L: d = d_ref ((dp/L)/DECAY_REF_DP_OVER_L)^p,
+#: g = g_ref ((dp/L)/DECAY_REF_DP_OVER_L)^q, per numerics, fitted on the Kobe T = 1.15 s,
+#: A = 50.5 mm, h = 0.4 m case at alpha = 1e-4.  One wavelength and one wave height were
+#: measured, over dp 27-40 mm: other waves and finer dp are an extrapolation.
 DECAY_REF_DP_OVER_L = 0.04 / 1.8247
-DECAY_AT_REF = 0.0609
-DECAY_EXPONENT = 1.55
-#: the numerical decay of other numerics against the default, measured at dp 40 mm on
-#: the same case (docs/validation/decay_numerics): (coefh, diffusion) -> factor
-DECAY_NUMERICS_FACTOR = {(1.2, "fourtakas"): 1.0, (1.2, "molteni"): 9.2 / 6.6, (2.0, "fourtakas"): 7.5 / 6.6,
-                         (2.0, "molteni"): 16.9 / 6.6}
+#: (coefh, diffusion) -> (d_ref, p, g_ref, q, how it was measured)
+DECAY_MODELS = {
+    # dp 40, 33, 27 mm over 2-24.6 m: d 6.09, 5.34, 4.54 %, g 11.6, 10.3, 7.1 % (docs/validation/sph_fourtakas)
+    (1.2, "fourtakas"): (0.0612, 0.75, 0.120, 1.24, "fitted at dp 40, 33, 27 mm"),
+    # 13.7 % over 2-24.6 m at 40 mm; p from 12.8, 11.1, 7.0 % at 40, 33, 27 mm over 2-8 m, where g ~ 0
+    (2.0, "molteni"): (0.137, 1.54, 0.0, 1.0, "fitted at dp 40, 33, 27 mm"),
+    # dp 40 mm only, against the default over 2-8 m (7.5 and 9.2 % vs 6.6 %, docs/validation/decay_numerics)
+    (2.0, "fourtakas"): (0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, "measured at dp 40 mm only"),
+    (1.2, "molteni"): (0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, "measured at dp 40 mm only"),
+}
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05
 
@@ -291,25 +295,28 @@ class TravelLoss:
     """Expected SPH wave height at a distance, as a fraction of the linear tier's."""
 
     ratio: float           # total
-    numerical: float       # (1 - d)^(x/L)
+    numerical: float       # (1 - g) (1 - d)^(x/L)
     viscous: float         # exp(-2 nu k^2 x / cg)
     per_wavelength: float  # d
-    factor: Optional[float]  # numerics factor (None: numerics not measured, 1 assumed)
+    #: how the numerics' decay is known (None: not measured, the default numerics' assumed)
+    basis: Optional[str]
 
 
 def travel_loss(dp: float, x: float, T: float, h: float, coefh: float, diffusion: str, alpha: float,
                 coefsound: float, g: float = theory.G) -> TravelLoss:
-    """The planner's model of SPH's height loss over x metres (see DECAY_AT_REF)."""
+    """The planner's model of SPH's height loss over x metres (see DECAY_MODELS)."""
     k = float(theory.wavenumber(T, h, g))
     L = 2 * math.pi / k
     cg = float(theory.group_velocity(T, h, g))
-    factor = DECAY_NUMERICS_FACTOR.get((round(float(coefh), 3), diffusion))
-    d = (1.0 if factor is None else factor) * DECAY_AT_REF * ((dp / L) / DECAY_REF_DP_OVER_L) ** DECAY_EXPONENT
-    d = min(d, 0.999)
-    numerical = (1.0 - d) ** (x / L)
+    model = DECAY_MODELS.get((round(float(coefh), 3), diffusion))
+    d_ref, p, g_ref, q, basis = model if model is not None else (*DECAY_MODELS[(1.2, "fourtakas")][:4], None)
+    s = (dp / L) / DECAY_REF_DP_OVER_L
+    d = min(d_ref * s ** p, 0.999)
+    g_loss = min(g_ref * s ** q, 0.999)
+    numerical = (1.0 - g_loss) * (1.0 - d) ** (x / L)
     nu = alpha * (coefh * math.sqrt(2.0) * dp) * coefsound * math.sqrt(g * h) / 8.0
     viscous = math.exp(-float(theory.viscous_decay_rate(T, h, nu, g)) * x / cg)
-    return TravelLoss(numerical * viscous, numerical, viscous, d, factor)
+    return TravelLoss(numerical * viscous, numerical, viscous, d, basis)
 
 
 def dp_for_travel(x: float, T: float, h: float, budget: float = DECAY_BUDGET, **numerics) -> float:
@@ -493,7 +500,7 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
     travel = None
     if travel_numerics is not None:
         travel = travel_loss(dp_used, x_far_probe, T, h, **travel_numerics)
-        measured = "" if travel.factor is not None else (
+        measured = f"; decay {travel.basis}" if travel.basis is not None else (
             f"; coefh {travel_numerics['coefh']:g} with {travel_numerics['diffusion']} was not measured, the "
             "default numerics' decay is assumed")
         reasons.append(f"expected SPH height at {x_far_probe:g} m: {travel.ratio:.0%} of the linear tier's "
