@@ -61,6 +61,8 @@ DEPTH_PER_DP_FLOOR = 10.0
 #: A = 50.5 mm, h = 0.4 m case at alpha = 1e-4.  One wavelength and one wave height were
 #: measured, over dp 27-40 mm: other waves and finer dp are an extrapolation.
 DECAY_REF_DP_OVER_L = 0.04 / 1.8247
+#: the finest dp the decay was measured at: below it the model is an extrapolation (and says so)
+DECAY_FINEST_MEASURED_DP = 0.027
 #: (coefh, diffusion) -> (d_ref, p, g_ref, q, how it was measured)
 DECAY_MODELS = {
     # dp 40, 33, 27 mm over 2-24.6 m: d 6.09, 5.34, 4.54 %, g 11.6, 10.3, 7.1 % (docs/validation/sph_fourtakas)
@@ -500,7 +502,9 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
     travel = None
     if travel_numerics is not None:
         travel = travel_loss(dp_used, x_far_probe, T, h, **travel_numerics)
-        measured = f"; decay {travel.basis}" if travel.basis is not None else (
+        extrapolated = (f", extrapolated to {dp_used * 1e3:.3g} mm" if dp_used < DECAY_FINEST_MEASURED_DP * (1 - 1e-9)
+                        else "")
+        measured = f"; decay {travel.basis}{extrapolated}" if travel.basis is not None else (
             f"; coefh {travel_numerics['coefh']:g} with {travel_numerics['diffusion']} was not measured, the "
             "default numerics' decay is assumed")
         reasons.append(f"expected SPH height at {x_far_probe:g} m: {travel.ratio:.0%} of the linear tier's "
