@@ -277,6 +277,10 @@ def test_travel_loss_reproduces_the_measured_kobe_decay_and_the_viscous_damping(
     assert 1 - wave.viscous == pytest.approx(0.026, abs=0.002)
     # unmeasured numerics: the default's decay, and it says so
     assert planmod.travel_loss(0.04, 24.6, coefh=1.5, diffusion="fourtakas", **kobe).basis is None
+    # a second wavelength, not in the fit: T = 1.95 s (L = 3.6 m) at dp 40 mm, 0.760 measured
+    t195 = planmod.travel_loss(0.04, 24.6, T=1.95, h=0.4, coefh=1.2, diffusion="fourtakas", alpha=1e-4, coefsound=20.0)
+    assert t195.ratio == pytest.approx(0.76, abs=0.03)
+    assert t195.per_wavelength == pytest.approx(0.0349, abs=0.003)
     # and at the other two resolutions run: 33 mm 0.430, 27 mm 0.510 measured
     assert planmod.travel_loss(0.033, 24.6, coefh=1.2, diffusion="fourtakas", **kobe).ratio == pytest.approx(0.43, abs=0.03)
     assert planmod.travel_loss(0.027, 24.6, coefh=1.2, diffusion="fourtakas", **kobe).ratio == pytest.approx(0.51, abs=0.03)

@@ -99,5 +99,10 @@ class CaseCache:
             except (OSError, ValueError):
                 continue
             if isinstance(data, dict) and isinstance(data.get("result"), dict):
-                out.append(data["result"])
+                r = data["result"]
+                scene = (data.get("params") or {}).get("scene") if isinstance(data.get("params"), dict) else None
+                if isinstance(scene, dict) and isinstance(scene.get("numerics"), dict):
+                    # the numerics the case ran with (a shipped scene's may have changed since)
+                    r = dict(r, scene_numerics=scene["numerics"])
+                out.append(r)
         return out

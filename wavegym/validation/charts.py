@@ -49,7 +49,7 @@ def error_vs_cost(path, results: Sequence[dict]) -> Path:
     from ..outputs import _pyplot, save_figure
 
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.2, 4.6))
+    fig, ax = plt.subplots(figsize=(10.0, 4.6))
     for g in chart_points(results):
         marker = "s" if g["tier"] == "linear" else "o"
         ax.errorbar([g["cpu_seconds"]], [g["mean"]], yerr=[[g["mean"] - g["min"]], [g["max"] - g["mean"]]],
@@ -65,7 +65,7 @@ def error_vs_cost(path, results: Sequence[dict]) -> Path:
     ax.set_title("Kobe Table 5: accuracy against cost")
     ax.grid(alpha=0.3, which="both")
     ax.set_ylim(bottom=0)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return save_figure(fig, path, dpi=120)
 
 

@@ -366,6 +366,10 @@ def run_cached(spec: CaseSpec, out: Path, cache: Optional[CaseCache] = None, qui
 def group_label(r: dict) -> str:
     if r["tier"] == "linear":
         return "linear"
+    ran = r.get("scene_numerics")
+    if isinstance(ran, dict) and "coefh" in ran and "diffusion" in ran:
+        # what the case ran with, as its cache entry recorded the scene
+        return f"sph dp={r['dp'] * 1e3:g} mm coefh{ran['coefh']:g}-{ran['diffusion']}"
     num = r.get("spec", {}).get("numerics")
     tag = (" " + "-".join(f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in sorted(num.items()))) if num else ""
     return f"sph dp={r['dp'] * 1e3:g} mm{tag}"
