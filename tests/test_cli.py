@@ -34,7 +34,9 @@ def test_plan_json_prints_the_plan(capsys):
     expected = plan(load_scene("kobe_T1.95_A33.0_h0.40"))
     for key in ("tier", "dp", "domain_length", "damping_length", "duration", "particles", "est_seconds"):
         assert d[key] == pytest.approx(getattr(expected, key)), key
-    assert d["tier"] == "sph" and d["dp"] == pytest.approx(0.0045)
+    # the distance rule (95 % of the height at 24.6 m) asks for 4.3 mm, finer than H/dp >= 10 (4.5 mm)
+    assert d["tier"] == "sph" and d["dp"] == pytest.approx(0.0043)
+    assert any("height lost by 24.6 m" in r for r in d["reasons"])
 
 
 def test_plan_json_auto_and_dp_options(capsys):
