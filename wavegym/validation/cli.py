@@ -57,7 +57,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     t5.add_argument("--steady-cycles", type=int, default=None,
                     help="steady wave cycles to record after the front (default: the scene's)")
     t5.add_argument("--numerics", default=None, metavar="KEY=V[,KEY=V...]",
-                    help="replace keys of each scene's [numerics] (the Kobe scenes carry the paper's), "
+                    help="replace keys of each scene's [numerics] (coefh=2,diffusion=molteni: the paper's), "
                          "e.g. coefh=1.2,diffusion=fourtakas")
     t5.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     _sweep_args(t5)
