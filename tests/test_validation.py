@@ -108,6 +108,15 @@ def test_numerics_override():
             T.parse_numerics(bad)
 
 
+def test_numerics_bad_for_any_case_fails_before_a_run(tmp_path, capsys):
+    """dp = 0.06 m is fine for the 1.1 m cases (the first ones) but not for the 0.4 m ones:
+    the sweep refuses before running any case, naming the scene and the field."""
+    assert main(["validate", "table5", "--model", "sph", "--numerics", "dp=0.06", "--out", str(tmp_path)]) != 0
+    err = capsys.readouterr().err
+    assert "kobe_T1.95_A16.5_h0.40 with --numerics: [numerics].dp must be at most depth/10" in err
+    assert not (tmp_path / "cache").exists() and not (tmp_path / "runs").exists()
+
+
 def test_cache_hit_corrupt_and_foreign_entries(tmp_path):
     spec = T.CaseSpec("kobe_T1.15_A16.5_h0.40", "linear")
     first = T.run_cached(spec, tmp_path)

@@ -307,28 +307,40 @@ class TravelLoss:
 def travel_loss(dp: float, x: float, T: float, h: float, coefh: float, diffusion: str, alpha: float,
                 coefsound: float, g: float = theory.G) -> TravelLoss:
     """The planner's model of SPH's height loss over x metres (see DECAY_MODELS)."""
+    return _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, g)(dp)
+
+
+def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, g=theory.G):
+    """dp -> TravelLoss for one wave, distance and numerics (the wave's k, L, cg found once)."""
     k = float(theory.wavenumber(T, h, g))
     L = 2 * math.pi / k
     cg = float(theory.group_velocity(T, h, g))
     model = DECAY_MODELS.get((round(float(coefh), 3), diffusion))
     d_ref, p, g_ref, q, basis = model if model is not None else (*DECAY_MODELS[(1.2, "fourtakas")][:4], None)
-    s = (dp / L) / DECAY_REF_DP_OVER_L
-    d = min(d_ref * s ** p, 0.999)
-    g_loss = min(g_ref * s ** q, 0.999)
-    numerical = (1.0 - g_loss) * (1.0 - d) ** (x / L)
-    nu = alpha * (coefh * math.sqrt(2.0) * dp) * coefsound * math.sqrt(g * h) / 8.0
-    viscous = math.exp(-float(theory.viscous_decay_rate(T, h, nu, g)) * x / cg)
-    return TravelLoss(numerical * viscous, numerical, viscous, d, basis)
+    # the viscous rate 2 nu k^2 with nu = alpha h c0 / 8 is linear in dp: its value per metre of dp
+    rate_per_dp = float(theory.viscous_decay_rate(T, h, alpha * coefh * math.sqrt(2.0) * coefsound
+                                                  * math.sqrt(g * h) / 8.0, g))
+
+    def at(dp: float) -> TravelLoss:
+        s = (dp / L) / DECAY_REF_DP_OVER_L
+        d = min(d_ref * s ** p, 0.999)
+        g_loss = min(g_ref * s ** q, 0.999)
+        numerical = (1.0 - g_loss) * (1.0 - d) ** (x / L)
+        viscous = math.exp(-rate_per_dp * dp * x / cg)
+        return TravelLoss(numerical * viscous, numerical, viscous, d, basis)
+
+    return at
 
 
 def dp_for_travel(x: float, T: float, h: float, budget: float = DECAY_BUDGET, **numerics) -> float:
     """The coarsest dp whose modelled height loss over x is at most ``budget``."""
+    loss = _travel_model(x, T, h, **numerics)
     lo, hi = 1e-5, h / DEPTH_PER_DP_FLOOR
-    if 1.0 - travel_loss(hi, x, T, h, **numerics).ratio <= budget:
+    if 1.0 - loss(hi).ratio <= budget:
         return hi
     for _ in range(60):  # the loss grows with dp: bisect in log dp
         mid = math.sqrt(lo * hi)
-        if 1.0 - travel_loss(mid, x, T, h, **numerics).ratio <= budget:
+        if 1.0 - loss(mid).ratio <= budget:
             lo = mid
         else:
             hi = mid

@@ -27,12 +27,8 @@ sound = _inline(K.sound_speed)
 FLUID = 0
 
 # the per-particle stages shared line for line with the CUDA twin (stages.py)
-_S = stages.build(_inline)
-predictor_particle = _S["predictor"]
-corrector_particle = _S["corrector"]
-verlet_kick_drift_particle = _S["verlet_kick_drift"]
-verlet_kick_particle = _S["verlet_kick"]
-pressure_at_point = _S["pressure_at"]
+(predictor_particle, corrector_particle, verlet_kick_drift_particle, verlet_kick_particle,
+ pressure_at_point) = stages.build(_inline)
 
 jit = nb.njit(cache=True)
 pjit = nb.njit(cache=True, parallel=True)

@@ -70,12 +70,8 @@ tait = _dev(K.tait_pressure)
 sound = _dev(K.sound_speed)
 
 # the per-particle stages shared line for line with the CPU (stages.py)
-_S = stages.build(_dev)
-predictor_particle = _S["predictor"]
-corrector_particle = _S["corrector"]
-verlet_kick_drift_particle = _S["verlet_kick_drift"]
-verlet_kick_particle = _S["verlet_kick"]
-pressure_at_point = _S["pressure_at"]
+(predictor_particle, corrector_particle, verlet_kick_drift_particle, verlet_kick_particle,
+ pressure_at_point) = stages.build(_dev)
 
 # flags (float64 device array): 0 max |a|^2 of fluid, 1 max viscous rate mu,
 # 2 max |rho/rho0 - 1| of fluid, 3 NaN count, 4 particles outside the grid,

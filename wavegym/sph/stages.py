@@ -13,14 +13,24 @@ column (over particles on the CPU, one thread per height on the GPU).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from . import kernels as K
 
 FLUID, PISTON = 0, 2
 
 
-def build(compile) -> dict:
-    """The stages compiled by ``compile``, by name."""
+class Stages(NamedTuple):
+    predictor: object
+    corrector: object
+    verlet_kick_drift: object
+    verlet_kick: object
+    pressure_at: object
+
+
+def build(compile) -> Stages:
+    """The stages compiled by ``compile`` (unpack them into module-level names: Numba
+    kernels can call a compiled function only through a global)."""
     sponge = compile(K.damping_factor)
     w_kernel = compile(K.wendland_w)
     tait = compile(K.tait_pressure)
@@ -146,6 +156,4 @@ def build(compile) -> dict:
             return shepard
         return (c00 * b0s + c01 * b1s + c02 * b2s) / det
 
-    return {"predictor": compile(predictor), "corrector": compile(corrector),
-            "verlet_kick_drift": compile(verlet_kick_drift), "verlet_kick": compile(verlet_kick),
-            "pressure_at": compile(pressure_at)}
+    return Stages(*(compile(f) for f in (predictor, corrector, verlet_kick_drift, verlet_kick, pressure_at)))

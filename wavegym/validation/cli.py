@@ -29,6 +29,19 @@ def _command_line() -> str:
         else "wavegym validate ..."
 
 
+def _numerics_arg(text) -> tuple:
+    """--numerics KEY=V,... as ((key, value), ...); () when not given."""
+    from ..errors import SceneError
+    from .table5 import parse_numerics
+
+    if not text:
+        return ()
+    try:
+        return parse_numerics(text)
+    except ValueError as e:
+        raise SceneError(f"--numerics: {e}") from None
+
+
 def _sweep_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--engine", choices=("process", "serial", "dask"), default="process",
                    help="how cases run: a local process pool (default), one after another in this process, "
@@ -143,12 +156,7 @@ def _table5(args) -> int:
         scenes = T.resolve_cases(args.cases)
     except ValueError as e:
         raise SceneError(f"--cases: {e}") from None
-    numerics = ()
-    if args.numerics:
-        try:
-            numerics = T.parse_numerics(args.numerics)
-        except ValueError as e:
-            raise SceneError(f"--numerics: {e}") from None
+    numerics = _numerics_arg(args.numerics)
     specs = []
     for m in models:
         dps = [None] if m == "linear" or not args.dp else args.dp
@@ -158,7 +166,7 @@ def _table5(args) -> int:
                                         steady_cycles=args.steady_cycles,
                                         only_gauges=bool(args.only_gauges and args.gauges),
                                         numerics=numerics if m != "linear" else ()))
-    for spec in specs[:1]:
+    for spec in specs:
         T.build_scene(spec)  # a bad --numerics key or value fails here, naming it, before any run
     results = run_sweep(specs, args.out, engine=args.engine, workers=args.workers, address=args.address, log=_log)
     cmd = _command_line()
@@ -215,15 +223,7 @@ def _convergence(args) -> int:
 def _hydrostatic(args) -> int:
     from . import convergence as C
 
-    from ..errors import SceneError
-    from .table5 import parse_numerics
-
-    numerics = ()
-    if args.numerics:
-        try:
-            numerics = parse_numerics(args.numerics)
-        except ValueError as e:
-            raise SceneError(f"--numerics: {e}") from None
+    numerics = _numerics_arg(args.numerics)
     rows = C.hydrostatic(args.out, depth=args.depth, dps=args.dp, length=args.length, duration=args.duration,
                          command=_command_line(), numerics=numerics)
     for r in rows:

@@ -47,23 +47,23 @@ def linear_reference(result: dict) -> dict:
     lin = LinearTank(scene.probes, scene.depth, output_dt=scene.output.dt, motion=scene.motion())
     lin.advance(max(p.duration, result.get("duration") or 0.0))
     t, v = lin.samples()
-    planned = analyse_record(t, v, scene.probes, p)
-    names = [pr.name for pr in scene.probes]
     out = {}
-    for name, entry in planned.items():
-        g = result.get("gauges", {}).get(name, {})
+    for j, pr in enumerate(scene.probes):
+        g = result.get("gauges", {}).get(pr.name, {})
+        if pr.kind != "elevation":
+            continue
         if g.get("t_start") is None or g.get("t_end") is None:
-            out[name] = entry
+            out.update(analyse_record(t, v[:, j:j + 1], [pr], p))  # no analysed window: the planner's
             continue
         # a hair wider than the crossings, so the linear tier's own crossings fall inside
         pad = 0.25 * (g.get("period") or 0.0)
         try:
-            s = steady_amplitude(t, v[:, names.index(name)], g["t_start"] - pad, g["t_end"] + pad)
+            s = steady_amplitude(t, v[:, j], g["t_start"] - pad, g["t_end"] + pad)
         except NotEnoughWaves as e:
-            out[name] = {"x": g.get("x"), "amplitude": None, "note": str(e)}
+            out[pr.name] = {"x": g.get("x"), "amplitude": None, "note": str(e)}
         else:
-            out[name] = {"x": g.get("x"), "amplitude": s.amplitude, "mean_level": s.mean_level,
-                         "n_waves": s.n_waves, "t_start": s.t_start, "t_end": s.t_end}
+            out[pr.name] = {"x": g.get("x"), "amplitude": s.amplitude, "mean_level": s.mean_level,
+                            "n_waves": s.n_waves, "t_start": s.t_start, "t_end": s.t_end}
     return out
 
 
@@ -345,7 +345,8 @@ def hydrostatic(out, depth: float = 1.1, dps: Sequence[float] = (0.055,), length
                      f"{r['mid_error_pct']:+.2f} | {r['std_pa']:.1f} | {r['cpu_seconds']:.1f} |")
     lines += ["", "The paper (h = 1.1 m, dp = 3 mm): 1.87 % error at the bottom sensor.", ""]
     Path(out).mkdir(parents=True, exist_ok=True)
-    name = "hydrostatic.md" if not numerics else "hydrostatic_" + "-".join(
-        f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in numerics) + ".md"
+    from .table5 import numerics_tag
+
+    name = "hydrostatic.md" if not numerics else f"hydrostatic_{numerics_tag(numerics)}.md"
     (Path(out) / name).write_text("\n".join(lines), encoding="utf-8")
     return rows

@@ -103,7 +103,7 @@ class CaseSpec:
 
     def numerics_tag(self) -> str:
         """``coefh1.2-fourtakas`` for the label and the chart's legend; "" for the scene's own numerics."""
-        return "-".join(f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in self.numerics)
+        return numerics_tag(self.numerics)
 
     def label(self) -> str:
         dp = "" if self.dp is None or self.model == "linear" else f"_dp{self.dp * 1e3:g}mm"
@@ -130,6 +130,11 @@ class CaseSpec:
         d["gauges"] = tuple(d.get("gauges") or ())
         d["numerics"] = tuple(sorted((d.get("numerics") or {}).items()))
         return cls(**d)
+
+
+def numerics_tag(pairs) -> str:
+    """((key, value), ...) -> ``coefh1.2-fourtakas``: numbers with their key, strings alone."""
+    return "-".join(f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in sorted(pairs))
 
 
 def parse_numerics(text: str) -> tuple:
@@ -371,7 +376,7 @@ def group_label(r: dict) -> str:
         # what the case ran with, as its cache entry recorded the scene
         return f"sph dp={r['dp'] * 1e3:g} mm coefh{ran['coefh']:g}-{ran['diffusion']}"
     num = r.get("spec", {}).get("numerics")
-    tag = (" " + "-".join(f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in sorted(num.items()))) if num else ""
+    tag = " " + numerics_tag(num.items()) if num else ""
     return f"sph dp={r['dp'] * 1e3:g} mm{tag}"
 
 
