@@ -54,14 +54,43 @@ def test_hydrostatic_molteni_loses_bottom_pressure(still_molteni, still_fourtaka
 def test_still_water_particles_nearly_at_rest(still_fourtakas):
     """Over the last second of a 2 s still run the particles move less than 0.1 dp on average.
 
-    (Measured 0.096 dp with the 2 s settle; the former 1 s settle ended while
-    the initial lattice was still rearranging and left 0.30 dp.  The margin is
-    thin and the run chaotic: a change of summation order can move it by ~0.03 dp.
-    The issue's 2 m x 0.4 m tank does not meet it: 0.41 dp, docs/sph-physics.md.)"""
+    (Measured 0.041 dp after the default settle: 1 s relaxed, 3 s free, 1 s relaxed,
+    from a start jittered off the lattice.  A 2 s settle relaxed throughout left
+    0.096 dp here, and only because the bottom layers had not yet left the
+    metastable lattice; on the 2 m x 0.4 m tank it left 0.41 dp, the three-phase
+    settle 0.08-0.09 dp: docs/sph-physics.md, and the slow test below.)"""
     r = still_fourtakas
     assert r["mean_displacement_dp"] < 0.1, r
     # spurious velocities stay a small fraction of the long-wave speed sqrt(g h) = 1.4 m/s
     assert r["max_speed"] < 0.01 * math.sqrt(9.81 * r["depth"]), r
+
+
+def test_settle_relaxes_then_runs_free_then_relaxes():
+    """The settle's phases add up to settle_time; only the middle one runs without
+    velocity relaxation, and the settled state starts at rest at t = 0."""
+    cfg = SPHConfig(length=0.3, depth=0.1, dp=0.01, settle_time=0.5, settle_free_fraction=0.6)
+    tank = SPHTank(cfg, cache_dir=False)
+    phases = tank.settle_phases()
+    assert [b for _, b in phases] == [cfg.settle_beta, 0.0, cfg.settle_beta]
+    assert [d for d, _ in phases] == pytest.approx([0.1, 0.3, 0.1])
+    tank.settle()
+    assert tank.time == 0.0 and tank.settle_steps > 0
+    p = tank.particles()
+    assert np.all(p["u"] == 0.0) and np.all(p["w"] == 0.0)
+    with pytest.raises(ValueError, match="settle_free_fraction"):
+        SPHConfig(length=0.3, depth=0.1, dp=0.01, settle_free_fraction=1.0)
+
+
+@pytest.mark.slow
+def test_still_water_at_rest_on_the_issue_tank():
+    """The issue's 2 m x 0.4 m tank at dp 1 cm (40 particles over the depth): bottom
+    pressure within 2 % of rho g h and less than 0.1 dp of motion over the last second
+    (measured 0.087 dp; 0.41 dp with the former 2 s settle relaxed throughout)."""
+    r = checks.still_water("fourtakas", length=2.0, depth=0.4, dp=0.01)
+    assert r["mean_displacement_dp"] < 0.1, r
+    for z, err in r["error_pct_by_z"].items():
+        assert abs(err) < 2.0, f"z = {z}: {err:+.2f} %"
+    assert r["leaked"] == 0
 
 
 # --- dam break --------------------------------------------------------------------------
@@ -243,8 +272,9 @@ def test_lattice_jitter_is_seeded_bounded_and_keeps_hydrostatic_density():
     jittered z."""
     from wavegym.sph.geometry import FLUID, build_particles, hydrostatic_density
 
-    base = SPHConfig(length=0.3, depth=0.1, dp=0.01)
-    jit = SPHConfig(length=0.3, depth=0.1, dp=0.01, lattice_jitter=0.1)
+    base = SPHConfig(length=0.3, depth=0.1, dp=0.01, lattice_jitter=0.0)
+    jit = SPHConfig(length=0.3, depth=0.1, dp=0.01)
+    assert jit.lattice_jitter == 0.1  # the default
     x0, z0, k0 = build_particles(base, base.piston_travel)
     x1, z1, k1 = build_particles(jit, jit.piston_travel)
     x2, z2, _ = build_particles(jit, jit.piston_travel)

@@ -117,6 +117,9 @@ def dam_break(n: int = 20, a: float = 0.1, t_star_end: float = 3.2, **numerics) 
     dp = a / n
     kw = dict(numerics)
     kw.setdefault("settle_time", 0.0)
+    # the column stands on its lattice, as behind a gate: without a settle to relax
+    # it, a jittered start would only add a burst of sound
+    kw.setdefault("lattice_jitter", 0.0)
     cfg = SPHConfig(length=5 * a, depth=2 * a, dp=dp, fluid_length=a, output_dt=0.01, **kw)
     wall0 = time.perf_counter()
     tank = SPHTank(cfg, cache_dir=False)
@@ -240,6 +243,7 @@ def pressure_noise(delta: float, diffusion: str = "fourtakas", length: float = 0
     probes = tuple(Probe(f"p_{k}", PRESSURE, length / 2, z) for k, z in zs.items())
     kw = dict(numerics)
     kw.setdefault("settle_time", 0.0)
+    kw.setdefault("lattice_jitter", 0.0)
     cfg = SPHConfig(length=length, depth=depth, dp=dp, delta=delta, diffusion=diffusion, probes=probes,
                     output_dt=0.002, **kw)
     wall0 = time.perf_counter()

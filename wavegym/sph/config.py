@@ -9,6 +9,7 @@ from ..probes import Probe
 
 DIFFUSION_VARIANTS = ("molteni", "fourtakas", "none")
 SCHEMES = ("symplectic", "verlet")
+PACKINGS = ("square", "hexagonal")
 
 
 @dataclass(frozen=True)
@@ -60,25 +61,29 @@ class SPHConfig:
     fluid_length: Optional[float] = None
     boundary_layers: int = 3
     output_dt: float = 0.02
-    #: the initial square lattice is unstable: under the hydrostatic load it
-    #: rearranges, from the bottom up, 0.5-1 s after the start (measured at h =
-    #: 0.2 m, dp 1 cm and h = 0.4 m, dp 2 cm) and relaxes over the next second;
-    #: a 1 s settle ended mid-transition.  Residual motion over the last second
-    #: of a 2 s run (docs/sph-physics.md): 0.6 x 0.2 m tank 0.096 dp (1 s settle:
-    #: 0.22-0.30), 2 x 0.4 m tank at dp 1 cm 0.41 dp (1 s: 0.40) -- deep tanks
-    #: still need a longer or better settle
-    settle_time: float = 2.0
-    #: fluid particles start this fraction of dp off the square lattice (seeded, the
-    #: same every build).  Off by default: with 0.1, the mean displacement over the
-    #: last second of a 2 s run after the settle fell on the 2 x 0.4 m tank (0.41 ->
-    #: 0.16 dp) but rose on the 0.6 x 0.2 m one (0.096 -> 0.148, whose bottom layers
-    #: had stayed on the metastable lattice: 0.033 dp there), and the disordered
-    #: packing made the bottom pressure 4x noisier above 10 Hz (10.8 vs 2.5 Pa)
-    lattice_jitter: float = 0.0
-    #: velocity relaxation rate (1/s) while settling: sound and sloshing
-    #: transients die out (e^-10 over 2 s); 5 or 20 are within the runs' scatter
-    #: (2 s settle: 0.096 vs 0.128 dp on the small tank, 0.41 vs 0.36 on the large)
+    #: still water relaxes for settle_time before t = 0 with the piston at rest, in
+    #: three phases: velocities relaxed at settle_beta, then free (no relaxation) for
+    #: settle_free_fraction of the time, then relaxed again.  The free middle is what
+    #: settles the packing: the relaxation slows the particles' rearrangement as much
+    #: as their noise (creep speed ~ force / beta), so a settle relaxed throughout ends
+    #: mid-rearrangement and the motion goes on after it; the last phase takes out the
+    #: kinetic energy the rearrangement left.  Measured mean displacement over the
+    #: second after the settle (docs/sph-physics.md): 0.6 x 0.2 m tank 0.096 dp with
+    #: 2 s relaxed throughout, 0.047 dp with 1 + 3 + 1 s
+    settle_time: float = 5.0
+    settle_free_fraction: float = 0.6
+    #: velocity relaxation rate (1/s) of the relaxed phases: sound and sloshing die out
+    #: (e^-5 over 1 s)
     settle_beta: float = 5.0
+    #: fluid particles start this fraction of dp off the lattice (seeded, the same
+    #: every build).  A square lattice under load is an unstable equilibrium that
+    #: round-off tips over 0.5-1 s into a run, from the bottom up, later in deeper
+    #: water; the jitter tips it at once, at the start of the settle
+    lattice_jitter: float = 0.1
+    #: the starting lattice: "square" (spacing dp) or "hexagonal".  Hexagonal was
+    #: tried and kept off: its rows do not fit the square wall layers, and still water
+    #: moved 0.72 dp in a second on the 0.6 x 0.2 m tank, most of it at the end walls
+    packing: str = "square"
     gravity: float = 9.81
     rho0: float = 1000.0
     gamma: float = 7.0
@@ -107,6 +112,7 @@ class SPHConfig:
         need(self.alpha >= 0, "alpha", "must be >= 0")
         need(self.delta >= 0, "delta", "must be >= 0 (0 switches density diffusion off)")
         need(self.diffusion in DIFFUSION_VARIANTS, "diffusion", f"must be one of {DIFFUSION_VARIANTS}")
+        need(self.packing in PACKINGS, "packing", f"must be one of {PACKINGS}")
         need(self.scheme in SCHEMES, "scheme", f"must be one of {SCHEMES}")
         need(0 <= self.damping_length < self.length, "damping_length", f"must be in [0, length = {self.length:g})")
         need(self.damping_beta >= 0, "damping_beta", "must be >= 0")
@@ -114,6 +120,7 @@ class SPHConfig:
         need(self.output_dt > 0, "output_dt", "must be > 0")
         need(self.settle_time >= 0, "settle_time", "must be >= 0")
         need(self.settle_beta >= 0, "settle_beta", "must be >= 0")
+        need(0 <= self.settle_free_fraction < 1, "settle_free_fraction", "must be in [0, 1)")
         need(0 <= self.lattice_jitter <= 0.25, "lattice_jitter", "must be in [0, 0.25] (a fraction of dp)")
         need(self.piston_travel > 0, "piston_travel", "must be > 0")
         need(self.sort_every >= 1, "sort_every", "must be >= 1")

@@ -625,10 +625,10 @@ class CudaSPHTank(SPHTank):
         if outside:
             raise SimulationDiverged(f"{outside} particles left the domain (or became NaN)", self._steps, self._t)
 
-    def _step(self, t_target: float, moving: bool) -> None:
+    def _step(self, t_target: float, moving: bool, relax: float = 0.0) -> None:
         self._defer_outside = True
         try:
-            super()._step(t_target, moving)
+            super()._step(t_target, moving, relax)
         finally:
             self._defer_outside = False
             self._outside_pending = False

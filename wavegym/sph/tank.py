@@ -22,7 +22,7 @@ from ..errors import SimulationDiverged
 from ..models.base import Motion, WaveModel
 from . import cpu as C
 from .config import SPHConfig
-from .geometry import FLUID, build_particles, hydrostatic_density
+from .geometry import FLUID, build_particles, hydrostatic_density, particle_mass
 from .kernels import alpha_d_2d
 
 _FLOAT_STATE = ("x", "z", "u", "w", "rho")
@@ -107,6 +107,7 @@ class SPHTank(WaveModel):
             self.diffusion_code = 0
 
         x, z, kind = build_particles(cfg, cfg.piston_travel)
+        self.mass = particle_mass(cfg)
         n = x.shape[0]
         self.n_fluid = int(np.count_nonzero(kind == FLUID))
         self.x, self.z = x.astype(np.float64), z.astype(np.float64)
@@ -225,7 +226,8 @@ class SPHTank(WaveModel):
         return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
     def settle(self) -> None:
-        """Let still water relax for settle_time with the piston held at rest.
+        """Let still water relax for settle_time with the piston held at rest:
+        velocities relaxed, then free, then relaxed again (``settle_phases``).
 
         The settled state is kept in memory (so reset() is cheap) and on disk
         (npz without pickles) under a key of the configuration and the code.
@@ -241,11 +243,13 @@ class SPHTank(WaveModel):
                 self.settle_steps = 0
                 return
         motion, self.motion = self.motion, _AtRest()
-        t_settle = self.config.settle_time
-        self._t = -t_settle
+        self._t = -self.config.settle_time
+        t_end = self._t
         try:
-            while self._t < -1e-12:
-                self._step(0.0, moving=False)
+            for duration, beta in self.settle_phases():
+                t_end += duration
+                while self._t < t_end - 1e-12:
+                    self._step(t_end, moving=False, relax=beta)
         finally:
             self.motion = motion
         self.settle_steps = self._steps
@@ -257,6 +261,13 @@ class SPHTank(WaveModel):
         self.settled = True
         if path is not None:
             self._save_state(path, self._settled_state)
+
+    def settle_phases(self) -> list[tuple[float, float]]:
+        """(duration s, velocity relaxation rate 1/s) of the settle's three phases."""
+        cfg = self.config
+        free = cfg.settle_free_fraction * cfg.settle_time
+        relaxed = 0.5 * (cfg.settle_time - free)
+        return [(relaxed, cfg.settle_beta), (free, 0.0), (relaxed, cfg.settle_beta)]
 
     def _snapshot(self) -> dict:
         return {k: getattr(self, k).copy() for k in _FLOAT_STATE + ("kind", "pid")}
@@ -319,7 +330,7 @@ class SPHTank(WaveModel):
         K.equation_of_state(self.rho, cfg.rho0, cfg.B, cfg.gamma, cfg.c0, self.p_rho, self.csound, self.inv_rho)
         K.interact(self.x, self.z, self.u, self.w, self.rho, self.p_rho, self.csound, self.inv_rho, self.kind,
                    self.cell_start, self.xmin, self.zmin, self.inv_cell, self.ncx, self.ncz, self.reach,
-                   cfg.mass, self.h, self.alpha_d, cfg.rho0, cfg.c0,
+                   self.mass, self.h, self.alpha_d, cfg.rho0, cfg.c0,
                    cfg.alpha, cfg.delta, self.diffusion_code, cfg.gravity,
                    self.ax, self.az, self.drho, self.visc)
 
@@ -341,7 +352,7 @@ class SPHTank(WaveModel):
         self.max_density_variation = max(self.max_density_variation, dmax)
         return amax, vmax
 
-    def _step(self, t_target: float, moving: bool) -> None:
+    def _step(self, t_target: float, moving: bool, relax: float = 0.0) -> None:
         cfg = self.config
         if self._steps % cfg.sort_every == 0:
             self._sort()
@@ -376,8 +387,9 @@ class SPHTank(WaveModel):
             damp_x0 = cfg.length - cfg.damping_length if cfg.damping_length > 0 else cfg.length + 1.0
             beta = cfg.damping_beta
         else:
-            # settling: relax every velocity (the sponge at full strength everywhere)
-            damp_x0, damp_x1, beta = self.xmin - 2.0, self.xmin - 1.0, cfg.settle_beta
+            # settling: relax every velocity at the rate relax (the sponge at full
+            # strength everywhere)
+            damp_x0, damp_x1, beta = self.xmin - 2.0, self.xmin - 1.0, relax
         K = self._kernels
         if cfg.scheme == "symplectic":
             K.predictor(self.x, self.z, self.u, self.w, self.rho, self.kind, self.ax, self.az, self.drho,
@@ -416,12 +428,12 @@ class SPHTank(WaveModel):
         for j, p in enumerate(self.probes):
             if p.kind == "elevation":
                 K.fluid_fraction_column(p.x, self.x, self.z, self.rho, self.kind, *self._grid_args(),
-                                        cfg.mass, self.h, self.alpha_d, self._dz_probe, self._frac)
+                                        self.mass, self.h, self.alpha_d, self._dz_probe, self._frac)
                 zs = K.surface_from_fraction(self._frac, self._dz_probe)
                 out[j] = (zs if zs >= 0 else 0.0) - cfg.depth
             else:
                 out[j] = K.pressure_at(p.x, p.z, self.x, self.z, self.rho, self.kind, *self._grid_args(),
-                                       cfg.mass, self.h, self.alpha_d, cfg.rho0, cfg.B, cfg.gamma)
+                                       self.mass, self.h, self.alpha_d, cfg.rho0, cfg.B, cfg.gamma)
         if not np.all(np.isfinite(out)):
             raise SimulationDiverged("probe reading is not finite", self._steps, self._t)
         return out
