@@ -127,7 +127,7 @@ def test_duration_is_ramp_plus_front_arrival_plus_steady_cycles():
     hand = 3 * T + 24.6 / hand_cg(T, 0.4) + 10 * T  # 5.85 + 15.4 + 19.5 = 40.7 s
     assert hand == pytest.approx(40.7, abs=0.1)
     assert hand <= p.duration <= hand + 0.02 + 1e-9  # rounded up to a whole output sample
-    assert p.settle_time == p.sph_config.settle_time == 5.0  # reported on its own, not in duration
+    assert p.settle_time == p.sph_config.settle_time == 8.0  # reported on its own, not in duration
     (eta_window,) = [w for w in p.steady_windows if w.probe == "eta"]
     assert eta_window.t_start == pytest.approx(3 * T + 24.6 / hand_cg(T, 0.4) + 3 * T)  # 3 periods after the front
     assert eta_window.t_end == p.duration

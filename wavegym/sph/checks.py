@@ -270,7 +270,9 @@ def _row(*cells) -> str:
 
 def report(slow: bool = False, out=print) -> None:
     """Print the Markdown tables of docs/sph-physics.md (``slow`` adds the long runs)."""
-    out("### Still water (0.6 m x 0.2 m, dp 10 mm, 2 s settle, 2 s run; last second)\n")
+    d = SPHConfig(length=1.0, depth=0.1, dp=0.01)
+    phases = " + ".join(f"{t:g} s {'relaxed' if b > 0 else 'free'}" for t, b in SPHTank(d, cache_dir=False).settle_phases())
+    out(f"### Still water (0.6 m x 0.2 m, dp 10 mm, settle {phases}, 2 s run; last second)\n")
     out(_row("diffusion", "particles", "bottom p error %", "error % at z = h/4, h/2, 3h/4",
              "mean displacement (dp)", "max displacement (dp)", "max / rms speed (mm/s)", "wall s"))
     out(_row(*["---"] * 8))
@@ -304,6 +306,19 @@ def report(slow: bool = False, out=print) -> None:
         out(_row("Z SPH", *[f"{x:.2f}" for x in np.interp(r["T_ko"], r["T_record"], r["Z_record"])]))
         out(_row("error %", *[f"{x:+.1f}" for x in r["error_pct_ko"]]))
         out("")
+    out("### Dam break: resolution and artificial viscosity (raw errors, T <= 2.5)\n")
+    out(_row("n across a", "dp (mm)", "alpha", "particles", "max error % vs Martin & Moyce",
+             "max error % vs Koshizuka & Oka", "front speed error %", "fitted delay dT", "wall s"))
+    out(_row(*["---"] * 9))
+    for n, alpha in ([(10, 0.01), (20, 0.01), (40, 0.01), (80, 0.01), (20, 0.1), (20, 0.2), (40, 0.2)] if slow
+                     else [(10, 0.01), (20, 0.01), (20, 0.2)]):
+        r = dam_break(n, alpha=alpha)
+        e = r["error_pct"][r["T"] <= 2.5]
+        k = r["error_pct_ko"][r["T_ko"] <= 2.5]
+        out(_row(n, f"{1e3 * r['dp']:.2f}", f"{alpha:g}", f"{r['particles']:,}", f"{e[np.argmax(np.abs(e))]:+.1f}",
+                 f"{k[np.argmax(np.abs(k))]:+.1f}", f"{r['front_speed_error_pct']:+.1f}", f"{r['delay_T']:.3f}",
+                 f"{r['wall_seconds']:.0f}"))
+    out("")
     out("### Pressure noise above 10 Hz, still tank from its initial lattice (0.5-1.5 s)\n")
     out(_row("delta", "bottom std (Pa)", "mid-depth std (Pa)", "3 dp below surface std (Pa)",
              "bottom mean error %", "max |rho/rho0 - 1|"))

@@ -69,9 +69,10 @@ class SPHConfig:
     #: mid-rearrangement and the motion goes on after it; the last phase takes out the
     #: kinetic energy the rearrangement left.  Measured mean displacement over the
     #: second after the settle (docs/sph-physics.md): 0.6 x 0.2 m tank 0.096 dp with
-    #: 2 s relaxed throughout, 0.047 dp with 1 + 3 + 1 s
-    settle_time: float = 5.0
-    settle_free_fraction: float = 0.6
+    #: 2 s relaxed throughout, 0.041 dp with 1 + 3 + 1 s; 2 x 0.4 m tank 0.41 dp, 0.087
+    #: dp and 0.061 dp with 1 + 6 + 1 s (deeper water rearranges for longer)
+    settle_time: float = 8.0
+    settle_free_fraction: float = 0.75
     #: velocity relaxation rate (1/s) of the relaxed phases: sound and sloshing die out
     #: (e^-5 over 1 s)
     settle_beta: float = 5.0
