@@ -229,6 +229,8 @@ def test_missing_table_and_invalid_toml(tmp_path):
     ("coefh = 0.1", "[numerics].coefh must be >= 0.5, got 0.1"),
     ("damping_length = 11.0", "[numerics].damping_length must be shorter than the tank"),
     ("viscosity = 0.1", "[numerics].viscosity is not a known key"),
+    ("settle_free_fraction = 1.0", "[numerics].settle_free_fraction must be < 1, got 1"),
+    ("lattice_jitter = 0.5", "[numerics].lattice_jitter must be <= 0.25, got 0.5"),
 ])
 def test_numerics_are_checked_against_the_solvers_ranges(tmp_path, numerics, expected):
     assert expected in error_of(tmp_path, BASE + f"\n[numerics]\n{numerics}\n")

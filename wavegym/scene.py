@@ -190,6 +190,8 @@ class Numerics:
     damping_length: Optional[float] = None
     damping_beta: Optional[float] = None
     settle_time: Optional[float] = None
+    settle_free_fraction: Optional[float] = None
+    lattice_jitter: Optional[float] = None
 
     def sph_overrides(self) -> dict:
         """The keys SPHConfig takes as they are (dp and damping_length go through the planner)."""
@@ -460,7 +462,7 @@ class _Table:
 
 
 NUMERICS_KEYS = ("dp", "coefh", "coefsound", "cfl", "alpha", "delta", "diffusion", "scheme", "damping_length",
-                 "damping_beta", "settle_time")
+                 "damping_beta", "settle_time", "settle_free_fraction", "lattice_jitter")
 _TOP_TABLES = ("scene", "tank", "piston", "probes", "obstacle", "waves", "output", "numerics")
 _WAVE_KEYS = {
     "regular": ("type", "period", "amplitude", "ramp_time", "ramp_periods", "phase"),
@@ -669,6 +671,8 @@ def _read_numerics(t: _Table, tank: Tank) -> Numerics:
         damping_length=damping_length,
         damping_beta=t.number("damping_beta", None, ge=0),
         settle_time=t.number("settle_time", None, ge=0),
+        settle_free_fraction=t.number("settle_free_fraction", None, ge=0, lt=1),
+        lattice_jitter=t.number("lattice_jitter", None, ge=0, le=0.25),
     )
     t.done()
     return num
