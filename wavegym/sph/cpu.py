@@ -157,10 +157,12 @@ def interact(x, z, u, w, rho, p_rho, csound, inv_rho, kind, cell_start, xmin, zm
                     sdr += mass * F * (dot_ur + dif * fb * (ra - rb - hyd * (z[b] - za)) * ib)
                     # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho, plus Pi_ab
                     pterm = pra * ib + p_rho[b] * ia
-                    if dot_ur < 0.0:
-                        mu = h * dot_ur / (r2 + eta2)
-                        pterm -= alpha * (ca + csound[b]) * mu / (ra + rb)
-                        vmax = max(vmax, -mu)
+                    # Pi_ab only for approaching pairs, written without a branch: in a
+                    # moving, disordered packing the sign of u.r is a coin toss per
+                    # pair, and the mispredicted branch cost 40 % of the step
+                    mu = h * min(dot_ur, 0.0) / (r2 + eta2)
+                    pterm -= alpha * (ca + csound[b]) * mu / (ra + rb)
+                    vmax = max(vmax, -mu)
                     coef = -mass * F * pterm
                     sax += coef * dx
                     saz += coef * dz
