@@ -164,10 +164,6 @@ class SPHConfig:
         """Height of the side walls (and the domain's ceiling)."""
         return self.wall_height if self.wall_height is not None else 1.5 * self.depth + 4 * self.dp
 
-    @property
-    def mass(self) -> float:
-        return self.rho0 * self.dp * self.dp
-
     def to_dict(self) -> dict:
         d = asdict(self)
         d["probes"] = [p.as_dict() for p in self.probes]

@@ -49,7 +49,7 @@ def particle_mass(cfg: SPHConfig) -> float:
 
 
 def build_particles(cfg: SPHConfig, piston_travel: float):
-    """Fluid on a square lattice of spacing dp, boundary particles in
+    """Fluid on the starting lattice (``cfg.packing``, jittered by ``cfg.lattice_jitter``), boundary particles in
     ``boundary_layers`` layers for the bottom, the far wall, the piston and the
     obstacle.  Returns x, z, kind (int8) arrays, fluid first."""
     dp = cfg.dp
