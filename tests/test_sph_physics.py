@@ -70,7 +70,7 @@ def test_settle_relaxes_then_runs_free_then_relaxes():
     velocity relaxation, and the settled state starts at rest at t = 0."""
     cfg = SPHConfig(length=0.3, depth=0.1, dp=0.01, settle_time=0.5, settle_free_fraction=0.6)
     tank = SPHTank(cfg, cache_dir=False)
-    phases = tank.settle_phases()
+    phases = cfg.settle_phases()
     assert [b for _, b in phases] == [cfg.settle_beta, 0.0, cfg.settle_beta]
     assert [d for d, _ in phases] == pytest.approx([0.1, 0.3, 0.1])
     tank.settle()

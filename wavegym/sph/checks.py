@@ -271,7 +271,7 @@ def _row(*cells) -> str:
 def report(slow: bool = False, out=print) -> None:
     """Print the Markdown tables of docs/sph-physics.md (``slow`` adds the long runs)."""
     d = SPHConfig(length=1.0, depth=0.1, dp=0.01)
-    phases = " + ".join(f"{t:g} s {'relaxed' if b > 0 else 'free'}" for t, b in SPHTank(d, cache_dir=False).settle_phases())
+    phases = " + ".join(f"{t:g} s {'relaxed' if b > 0 else 'free'}" for t, b in d.settle_phases())
     out(f"### Still water (0.6 m x 0.2 m, dp 10 mm, settle {phases}, 2 s run; last second)\n")
     out(_row("diffusion", "particles", "bottom p error %", "error % at z = h/4, h/2, 3h/4",
              "mean displacement (dp)", "max displacement (dp)", "max / rms speed (mm/s)", "wall s"))

@@ -164,6 +164,12 @@ class SPHConfig:
         """Height of the side walls (and the domain's ceiling)."""
         return self.wall_height if self.wall_height is not None else 1.5 * self.depth + 4 * self.dp
 
+    def settle_phases(self) -> list[tuple[float, float]]:
+        """(duration s, velocity relaxation rate 1/s) of the settle's three phases."""
+        free = self.settle_free_fraction * self.settle_time
+        relaxed = 0.5 * (self.settle_time - free)
+        return [(relaxed, self.settle_beta), (free, 0.0), (relaxed, self.settle_beta)]
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["probes"] = [p.as_dict() for p in self.probes]

@@ -23,6 +23,8 @@ w_kernel = _inline(K.wendland_w)
 grad_factor = _inline(K.wendland_grad_factor)
 tait = _inline(K.tait_pressure)
 sound = _inline(K.sound_speed)
+viscous_rate = _inline(K.viscous_rate)
+viscosity = _inline(K.monaghan_viscosity)
 
 FLUID = 0
 
@@ -156,12 +158,8 @@ def interact(x, z, u, w, rho, p_rho, csound, inv_rho, kind, cell_start, xmin, zm
                     # continuity m_b u_ab.gradW, plus 2 delta h c0 (rho_a - rho_b - hydrostatic) F V_b
                     sdr += mass * F * (dot_ur + dif * fb * (ra - rb - hyd * (z[b] - za)) * ib)
                     # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho, plus Pi_ab
-                    pterm = pra * ib + p_rho[b] * ia
-                    # Pi_ab only for approaching pairs, written without a branch: in a
-                    # moving, disordered packing the sign of u.r is a coin toss per
-                    # pair, and the mispredicted branch cost 40 % of the step
-                    mu = h * min(dot_ur, 0.0) / (r2 + eta2)
-                    pterm -= alpha * (ca + csound[b]) * mu / (ra + rb)
+                    mu = viscous_rate(dot_ur, r2, h, eta2)
+                    pterm = pra * ib + p_rho[b] * ia + viscosity(mu, 0.5 * (ca + csound[b]), 0.5 * (ra + rb), alpha)
                     vmax = max(vmax, -mu)
                     coef = -mass * F * pterm
                     sax += coef * dx

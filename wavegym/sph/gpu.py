@@ -68,6 +68,8 @@ w_kernel = _dev(K.wendland_w)
 grad_factor = _dev(K.wendland_grad_factor)
 tait = _dev(K.tait_pressure)
 sound = _dev(K.sound_speed)
+viscous_rate = _dev(K.viscous_rate)
+viscosity = _dev(K.monaghan_viscosity)
 
 # the per-particle stages shared line for line with the CPU (stages.py)
 (predictor_particle, corrector_particle, verlet_kick_drift_particle, verlet_kick_particle,
@@ -311,11 +313,9 @@ def _interact(x, z, u, w, rho, p_rho, csound, inv_rho, kind, cell_start, xmin, z
                 # continuity m_b u_ab.gradW, plus 2 delta h c0 (rho_a - rho_b - hydrostatic) F V_b
                 sdr += mass * F * (dot_ur + dif * fb * (ra - rb - hyd * (z[b] - za)) * ib)
                 # (P_a + P_b)/(rho_a rho_b) with per-particle P/rho and 1/rho, plus Pi_ab
-                pterm = pra * ib + p_rho[b] * ia
-                if dot_ur < 0.0:
-                    mu = h * dot_ur / (r2 + eta2)
-                    pterm -= alpha * (ca + csound[b]) * mu / (ra + rb)
-                    vmax = max(vmax, -mu)
+                mu = viscous_rate(dot_ur, r2, h, eta2)
+                pterm = pra * ib + p_rho[b] * ia + viscosity(mu, 0.5 * (ca + csound[b]), 0.5 * (ra + rb), alpha)
+                vmax = max(vmax, -mu)
                 coef = -mass * F * pterm
                 sax += coef * dx
                 saz += coef * dz

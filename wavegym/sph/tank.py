@@ -227,7 +227,7 @@ class SPHTank(WaveModel):
 
     def settle(self) -> None:
         """Let still water relax for settle_time with the piston held at rest:
-        velocities relaxed, then free, then relaxed again (``settle_phases``).
+        velocities relaxed, then free, then relaxed again (``SPHConfig.settle_phases``).
 
         The settled state is kept in memory (so reset() is cheap) and on disk
         (npz without pickles) under a key of the configuration and the code.
@@ -246,7 +246,7 @@ class SPHTank(WaveModel):
         self._t = -self.config.settle_time
         t_end = self._t
         try:
-            for duration, beta in self.settle_phases():
+            for duration, beta in self.config.settle_phases():
                 t_end += duration
                 while self._t < t_end - 1e-12:
                     self._step(t_end, moving=False, relax=beta)
@@ -261,13 +261,6 @@ class SPHTank(WaveModel):
         self.settled = True
         if path is not None:
             self._save_state(path, self._settled_state)
-
-    def settle_phases(self) -> list[tuple[float, float]]:
-        """(duration s, velocity relaxation rate 1/s) of the settle's three phases."""
-        cfg = self.config
-        free = cfg.settle_free_fraction * cfg.settle_time
-        relaxed = 0.5 * (cfg.settle_time - free)
-        return [(relaxed, cfg.settle_beta), (free, 0.0), (relaxed, cfg.settle_beta)]
 
     def _snapshot(self) -> dict:
         return {k: getattr(self, k).copy() for k in _FLOAT_STATE + ("kind", "pid")}
