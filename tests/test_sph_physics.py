@@ -81,6 +81,35 @@ def test_settle_relaxes_then_runs_free_then_relaxes():
         SPHConfig(length=0.3, depth=0.1, dp=0.01, settle_free_fraction=1.0)
 
 
+def test_settle_at_half_the_sound_speed_takes_fewer_steps_and_keeps_pressure():
+    """settle_sound_fraction = 0.5 (the default) runs the first two phases at c0 / 2: with the
+    default phases (1/8 relaxed, 3/4 free, 1/8 relaxed) the settle takes (7/8 / 2 + 1/8) = 0.56
+    of the steps.  At the switch back to c0 every density is mapped to the one that gives the
+    same pressure, so the water does not jump: the pressures before and after agree to 1e-9."""
+    base = dict(length=0.3, depth=0.1, dp=0.01, settle_time=0.4)
+    steps = {}
+    for f in (1.0, 0.5):
+        tank = SPHTank(SPHConfig(settle_sound_fraction=f, **base), cache_dir=False)
+        tank.settle()
+        steps[f] = tank.settle_steps
+    assert steps[0.5] / steps[1.0] == pytest.approx(0.5625, abs=0.03), steps
+
+    tank = SPHTank(SPHConfig(**base), cache_dir=False)
+    C = tank.solver.constants
+
+    def pressures():
+        rho = tank.particles()["rho"]
+        return tank.solver.constants.B * ((rho / C.rho0) ** C.gamma - 1.0)
+
+    tank._set_sound_speed(0.5 * C.c0)
+    assert tank.solver.constants.c0 == 0.5 * C.c0 and tank.solver.constants.B == pytest.approx(C.B / 4)
+    p_half = pressures()
+    tank._set_sound_speed(C.c0)
+    assert np.allclose(pressures(), p_half, rtol=0, atol=1e-9 * C.B)
+    with pytest.raises(ValueError, match="settle_sound_fraction"):
+        SPHConfig(settle_sound_fraction=0.0, **base)
+
+
 @pytest.mark.slow
 def test_still_water_at_rest_on_the_issue_tank():
     """The issue's 2 m x 0.4 m tank at dp 1 cm (40 particles over the depth): bottom
@@ -304,3 +333,42 @@ def test_square_lattice_fills_the_box_at_one_particle_per_dp2():
     assert (0 < x).all() and (x < L).all() and (0 < z).all() and (z < D).all()
     cfg = SPHConfig(length=L, depth=D, dp=dp)
     assert particle_mass(cfg) * x.size == pytest.approx(cfg.rho0 * L * D, rel=1e-12)
+
+
+# --- the bed pressure sensor's read-out ----------------------------------------------------
+def test_bed_sensor_carries_the_reading_two_dp_up_onto_the_bed():
+    """A bed sensor reads the fluid 2 dp up and carries it down with the bed's conditions
+    (dp/dz = -rho g, harmonic dynamic pressure).  On a linear wave's exact field
+    p = rho g (h - z) + A cosh(k z') / cosh(k h) cos(k x), z' above the bed, the bottom and a box top read
+    their exact values to 0.1 % of A; the hydrostatic carry alone would be off by
+    cosh(k 2 dp) - 1 (0.7 % here, 3 % for k dp = 0.12).  A sensor above the standoff is read
+    where it is, one on the piston's side of the tank (no room for the curvature) still gets
+    the hydrostatic carry."""
+    from wavegym.sph.tank import BED_SENSOR_STANDOFF_DP
+
+    depth, dp, k, A = 0.3, 0.02, 3.0, 150.0
+    box = Obstacle(x0=1.2, length=0.4, height=0.1)
+    cfg = SPHConfig(length=2.0, depth=depth, dp=dp, settle_time=0.0, obstacle=box)
+    tank = SPHTank(cfg, cache_dir=False)
+    rho_g = cfg.rho0 * cfg.gravity
+    calls = []
+
+    def field(x, z):  # over the box, the dynamic part is the box top's (no normal gradient there)
+        calls.append((x, z))
+        zb = z - (box.height if box.x0 <= x <= box.x1 else 0.0)
+        return rho_g * (depth - z) + A * math.cosh(k * zb) / math.cosh(k * depth) * math.cos(k * x)
+
+    tank.solver.pressure = field
+    s = BED_SENSOR_STANDOFF_DP * dp
+    for x, bed in ((0.5, 0.0), (0.9, 0.0), (1.4, box.height)):
+        calls.clear()
+        exact = rho_g * (depth - bed) + A / math.cosh(k * depth) * math.cos(k * x)
+        got = tank.sensor_pressure(x, bed)
+        assert abs(got - exact) < 1e-3 * A, (x, got, exact)
+        assert all(abs(zc - (bed + s)) < 1e-12 for _, zc in calls)  # read 2 dp up, nowhere else
+        hydrostatic_only = field(x, bed + s) + rho_g * s
+        if abs(math.cos(k * x)) > 0.3:
+            assert abs(hydrostatic_only - exact) > 20 * abs(got - exact)
+    assert tank.sensor_pressure(0.9, 0.1) == field(0.9, 0.1)
+    near_piston = tank.sensor_pressure(0.02, 0.0)
+    assert near_piston == pytest.approx(field(0.02, s) + rho_g * s, rel=1e-12)

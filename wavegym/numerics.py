@@ -113,6 +113,15 @@ FIELDS: tuple[Field, ...] = (
           "relaxed, free, relaxed", ge=0),
     Field("settle_free_fraction", 0.75, "fraction of the settle without velocity relaxation (the middle phase)",
           ge=0, lt=1),
+    # the settle seeks the packing, not the acoustics: the sound speed only sets how fast
+    # pressure evens out (h / c, hundredths of a second), so the first two phases run at a
+    # fraction of c0 with time steps as many times longer; the densities are then mapped
+    # onto c0's equation of state at equal pressure and the last phase settles at c0.  At 0.5
+    # (the settle 0.56 of the steps): 0.6 x 0.2 m tank 0.029 dp of motion (0.024 at 1), bottom
+    # +1.05 % (+0.87 %); 2 x 0.4 m tank 0.047 dp (0.048-0.061), bottom +0.91 %; at 0.33 the small
+    # tank's bottom pressure noise grew fourfold (docs/notes/settle.md)
+    Field("settle_sound_fraction", 0.5, "sound speed of the settle's first two phases over c0 "
+          "(fewer steps; 1 settles at c0 throughout)", gt=0, le=1),
     # a square lattice under load is an unstable equilibrium that round-off tips over
     # 0.5-1 s into a run, from the bottom up, later in deeper water; the jitter tips it
     # at once, at the start of the settle

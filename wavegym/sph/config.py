@@ -49,6 +49,7 @@ class SPHConfig:
     #: settle_free_fraction of the time, then relaxed again
     settle_time: float = default("settle_time")
     settle_free_fraction: float = default("settle_free_fraction")
+    settle_sound_fraction: float = default("settle_sound_fraction")
     #: velocity relaxation rate (1/s) of the relaxed phases: sound and sloshing die out
     #: (e^-5 over 1 s)
     settle_beta: float = 5.0

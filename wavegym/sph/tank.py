@@ -36,6 +36,11 @@ from .stepping import (DENSITY, DT_COLLAPSE, HERMITE, HERMITE_DT, NOT_FINITE, OK
 #: usual 1 % rule: coefsound too small, or a violent impact); the tank then
 #: keeps a message in ``SPHTank.warnings`` (per run) and warns (once per tank)
 COMPRESSIBILITY_WARNING = 0.01
+#: a pressure sensor on a bed (the bottom or an obstacle's top) is read this many dp into the
+#: fluid and carried onto the bed: the kernel sum of the first fluid layers over a dynamic
+#: boundary reads 0.59-0.77 of the dynamic pressure extrapolated onto the wall, 0.91-0.98 at
+#: 1 dp and 0.997-1.03 at 2 dp (docs/notes/sph-wave-damping.md)
+BED_SENSOR_STANDOFF_DP = 2.0
 
 #: neighbour cells of side h, searched two cells either way: ~25 h^2 of
 #: candidates per particle where cells of side 2h (reach 1) test 36 h^2
@@ -221,16 +226,23 @@ class SPHTank(WaveModel):
                 self.settled = True
                 self.settle_steps = 0
                 return
+        cfg = self.config
         motion, self.motion = self.motion, StillPiston()
-        self._t = -self.config.settle_time
+        self._t = -cfg.settle_time
         t_end = self._t
+        phases = cfg.settle_phases()
         try:
-            for duration, beta in self.config.settle_phases():
+            self._set_sound_speed(cfg.settle_sound_fraction * cfg.c0)
+            for k, (duration, beta) in enumerate(phases):
+                if k == len(phases) - 1:
+                    self._set_sound_speed(cfg.c0)
                 t_end += duration
                 self._run(t_end, moving=False, relax=beta)
         finally:
             self.motion = motion
+            self._set_sound_speed(cfg.c0)
         self.settle_steps = self._steps
+        self.max_density_variation = 0.0  # the settle's, at its own sound speed, is not the run's
         self._t = 0.0
         self._steps = 0
         rest = np.zeros(self.n_particles)
@@ -239,6 +251,17 @@ class SPHTank(WaveModel):
         self.settled = True
         if path is not None:
             self._save_state(path, self._settled_state)
+
+    def _set_sound_speed(self, c0: float) -> None:
+        """Step with the sound speed c0 from now on (a settle's cheaper phases): B = rho0 c0^2 /
+        gamma, and every density mapped to the one that gives the same pressure under it."""
+        C = self.solver.constants
+        if c0 == C.c0:
+            return
+        B = self.config.rho0 * c0 * c0 / C.gamma
+        p = C.B * ((self.solver.snapshot()["rho"] / C.rho0) ** C.gamma - 1.0)
+        self.solver.write({"rho": C.rho0 * np.maximum(1.0 + p / B, 1e-6) ** (1.0 / C.gamma)})
+        self.solver.constants = C._replace(c0=float(c0), B=float(B))
 
     def _snapshot(self) -> dict:
         """Host copies of the particle state (x, z, u, w, rho, kind, pid) in the solver's order."""
@@ -369,7 +392,8 @@ class SPHTank(WaveModel):
             # settling: relax every velocity at the rate relax (the sponge at full strength everywhere)
             damp_x0, damp_x1, beta = self.xmin - 2.0, self.xmin - 1.0, relax
             table = self._still_table
-        L = LoopConstants(float(cfg.cfl), float(self.h), float(cfg.c0), float(cfg.min_dt_fraction * self.dt_ref),
+        c0 = self.solver.constants.c0
+        L = LoopConstants(float(cfg.cfl), float(self.h), float(c0), float(cfg.min_dt_fraction * self.h * cfg.cfl / c0),
                           int(cfg.sort_every), float(cfg.max_density_ratio), int(cfg.scheme == "symplectic"),
                           int(moving), float(cfg.piston_travel), float(damp_x0), float(damp_x1), float(beta))
         if moving and cfg.relaxation_length > 0:
@@ -439,10 +463,37 @@ class SPHTank(WaveModel):
                 zs = self.solver.surface(p.x, self._dz_probe)
                 out[j] = (zs if zs >= 0 else 0.0) - cfg.depth
             else:
-                out[j] = self.solver.pressure(p.x, p.z)
+                out[j] = self.sensor_pressure(p.x, p.z)
         if not np.all(np.isfinite(out)):
             raise SimulationDiverged("probe reading is not finite", self._steps, self._t)
         return out
+
+    def bed_height(self, x: float) -> float:
+        """Height of the bed under x: an obstacle's top over its length, else the bottom (z = 0)."""
+        o = self.config.obstacle
+        return float(o.height) if o is not None and o.x0 <= x <= o.x1 else 0.0
+
+    def sensor_pressure(self, x: float, z: float) -> float:
+        """Gauge pressure a sensor at (x, z) reads.  Within BED_SENSOR_STANDOFF_DP of a bed it is
+        read at s above the bed, where the fluid's kernel sum is complete enough, and carried down
+        with the bed's own conditions: dp/dz = -rho0 g (no vertical acceleration on a flat bed) and
+        a dynamic pressure that is harmonic (linear potential flow: d2/dz2 = -d2/dx2), so
+        p(z) = p(s) + rho0 g (s - z) + (s^2 - z'^2) / 2 d2p/dx2 at s, z' = z - bed; the error is
+        O((k s)^4), 0.1 % at k s = 0.4."""
+        cfg = self.config
+        bed = self.bed_height(x)
+        s = BED_SENSOR_STANDOFF_DP * cfg.dp
+        if z - bed >= s or z < bed - 1e-9:
+            return self.solver.pressure(x, z)
+        zs = bed + s
+        p_s = self.solver.pressure(x, zs)
+        dx = s
+        curvature = 0.0
+        if (x - dx > self._piston_x + s and x + dx < cfg.length - s
+                and self.bed_height(x - dx) == bed == self.bed_height(x + dx)):
+            curvature = (self.solver.pressure(x - dx, zs) - 2.0 * p_s + self.solver.pressure(x + dx, zs)) / dx ** 2
+        zb = z - bed
+        return p_s + cfg.rho0 * cfg.gravity * (zs - z) + 0.5 * (s * s - zb * zb) * curvature
 
     def _sample(self) -> None:
         self.recorder.append(self.recorder.n * self.output_dt, self.read_probes())
