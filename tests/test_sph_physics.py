@@ -82,17 +82,19 @@ def test_settle_relaxes_then_runs_free_then_relaxes():
 
 
 def test_settle_at_half_the_sound_speed_takes_fewer_steps_and_keeps_pressure():
-    """settle_sound_fraction = 0.5 (the default) runs the first two phases at c0 / 2: with the
+    """settle_coefsound = 10 (the default) runs the first two phases at c = 10 sqrt(g h), c0 / 2 at
+    coefsound 20; a run at coefsound 10 or below settles at its own c0 throughout.  With the
     default phases (1/8 relaxed, 3/4 free, 1/8 relaxed) the settle takes (7/8 / 2 + 1/8) = 0.56
     of the steps.  At the switch back to c0 every density is mapped to the one that gives the
     same pressure, so the water does not jump: the pressures before and after agree to 1e-9."""
     base = dict(length=0.3, depth=0.1, dp=0.01, settle_time=0.4)
     steps = {}
-    for f in (1.0, 0.5):
-        tank = SPHTank(SPHConfig(settle_sound_fraction=f, **base), cache_dir=False)
+    for cs in (20.0, 10.0):
+        tank = SPHTank(SPHConfig(settle_coefsound=cs, **base), cache_dir=False)
         tank.settle()
-        steps[f] = tank.settle_steps
-    assert steps[0.5] / steps[1.0] == pytest.approx(0.5625, abs=0.03), steps
+        steps[cs] = tank.settle_steps
+    assert steps[10.0] / steps[20.0] == pytest.approx(0.5625, abs=0.03), steps
+    assert SPHConfig(coefsound=8.0, **base).settle_c0 == SPHConfig(coefsound=8.0, **base).c0
 
     tank = SPHTank(SPHConfig(**base), cache_dir=False)
     C = tank.solver.constants
@@ -106,8 +108,8 @@ def test_settle_at_half_the_sound_speed_takes_fewer_steps_and_keeps_pressure():
     p_half = pressures()
     tank._set_sound_speed(C.c0)
     assert np.allclose(pressures(), p_half, rtol=0, atol=1e-9 * C.B)
-    with pytest.raises(ValueError, match="settle_sound_fraction"):
-        SPHConfig(settle_sound_fraction=0.0, **base)
+    with pytest.raises(ValueError, match="settle_coefsound"):
+        SPHConfig(settle_coefsound=0.5, **base)
 
 
 @pytest.mark.slow

@@ -115,13 +115,14 @@ FIELDS: tuple[Field, ...] = (
           ge=0, lt=1),
     # the settle seeks the packing, not the acoustics: the sound speed only sets how fast
     # pressure evens out (h / c, hundredths of a second), so the first two phases run at a
-    # fraction of c0 with time steps as many times longer; the densities are then mapped
-    # onto c0's equation of state at equal pressure and the last phase settles at c0.  At 0.5
-    # (the settle 0.56 of the steps): 0.6 x 0.2 m tank 0.029 dp of motion (0.024 at 1), bottom
-    # +1.05 % (+0.87 %); 2 x 0.4 m tank 0.047 dp (0.048-0.061), bottom +0.91 %; at 0.33 the small
-    # tank's bottom pressure noise grew fourfold (docs/notes/settle.md)
-    Field("settle_sound_fraction", 0.5, "sound speed of the settle's first two phases over c0 "
-          "(fewer steps; 1 settles at c0 throughout)", gt=0, le=1),
+    # lower sound speed with time steps as many times longer; the densities are then mapped
+    # onto c0's equation of state at equal pressure and the last phase settles at c0.  The
+    # packing keeps the settle's compression (gh / c^2): coefsound 20 settled at 10 leaves
+    # the 0.6 x 0.2 m tank 0.029 dp of motion (0.024 at 20), bottom +0.89 % (+0.87 %), the
+    # 2 x 0.4 m tank 0.047 dp (0.048-0.061); settled at 6.7 the bottom reads +1.46 % with
+    # four times the noise, at 5 (coefsound 10 halved) +3.1 % (docs/notes/settle.md)
+    Field("settle_coefsound", 10.0, "sound speed of the settle's first two phases, c = settle_coefsound "
+          "sqrt(g depth), at most the run's c0 (fewer steps where coefsound is higher)", ge=1.0),
     # a square lattice under load is an unstable equilibrium that round-off tips over
     # 0.5-1 s into a run, from the bottom up, later in deeper water; the jitter tips it
     # at once, at the start of the settle

@@ -49,7 +49,7 @@ class SPHConfig:
     #: settle_free_fraction of the time, then relaxed again
     settle_time: float = default("settle_time")
     settle_free_fraction: float = default("settle_free_fraction")
-    settle_sound_fraction: float = default("settle_sound_fraction")
+    settle_coefsound: float = default("settle_coefsound")
     #: velocity relaxation rate (1/s) of the relaxed phases: sound and sloshing die out
     #: (e^-5 over 1 s)
     settle_beta: float = 5.0
@@ -146,6 +146,11 @@ class SPHConfig:
     def top(self) -> float:
         """Height of the side walls (and the domain's ceiling)."""
         return self.wall_height if self.wall_height is not None else 1.5 * self.depth + 4 * self.dp
+
+    @property
+    def settle_c0(self) -> float:
+        """Sound speed of the settle's first two phases (at most c0)."""
+        return min(self.c0, self.settle_coefsound * math.sqrt(self.gravity * self.depth))
 
     def settle_phases(self) -> list[tuple[float, float]]:
         """(duration s, velocity relaxation rate 1/s) of the settle's three phases."""

@@ -232,7 +232,7 @@ class SPHTank(WaveModel):
         t_end = self._t
         phases = cfg.settle_phases()
         try:
-            self._set_sound_speed(cfg.settle_sound_fraction * cfg.c0)
+            self._set_sound_speed(cfg.settle_c0)
             for k, (duration, beta) in enumerate(phases):
                 if k == len(phases) - 1:
                     self._set_sound_speed(cfg.c0)
