@@ -209,7 +209,7 @@ def test_run_sph_on_the_tiny_tank(tmp_path, capsys):
     assert s["tier"] == "sph" and s["status"] == "completed"
     assert s["particles_actual"] == pytest.approx(p.particles, rel=0.02)
     # steps within 10 % of the planner's estimate for the moving part
-    moving_steps = p.est_steps * p.duration / (p.duration + p.settle_time)
+    moving_steps = p.est_steps * p.duration / (p.duration + p.sph_config.settle_run_time)
     assert s["cost"]["steps"] == pytest.approx(moving_steps, rel=0.1)
     _, t, v = read_probes_csv(tmp_path / "probes.csv")
     assert len(t) == 21 and np.all(np.isfinite(v))

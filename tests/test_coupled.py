@@ -265,7 +265,7 @@ def test_planner_places_the_window_one_wavelength_past_its_zone():
     assert cfg.length == pytest.approx(w.length) and cfg.relaxation_length == pytest.approx(L)
     assert [q.x for q in cfg.probes] == pytest.approx([24.6 - w.x_in] * 2)
     dt = cfg.cfl * cfg.h / cfg.c0
-    assert p.est_steps == math.ceil((p.duration - w.planned_start + cfg.settle_time) / dt)
+    assert p.est_steps == math.ceil((p.duration - w.planned_start + cfg.settle_run_time) / dt)
     full = p.full_sph
     assert full["domain_length"] == pytest.approx(24.6 + 1.5 * L) and full["dp"] == 0.02
     assert p.particles < 0.3 * full["particles"] and p.est_seconds < 0.25 * full["est_seconds"]

@@ -174,7 +174,7 @@ def test_cost_is_particles_times_steps_over_throughput():
     cfg = p.sph_config
     dt = cfg.cfl * cfg.coefh * math.sqrt(2) * cfg.dp / (cfg.coefsound * math.sqrt(G * 0.4))
     assert p.dt == pytest.approx(dt)
-    assert p.est_steps == math.ceil((p.duration + p.settle_time) / dt)
+    assert p.est_steps == math.ceil((p.duration + p.sph_config.settle_run_time) / dt)
     assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT
     assert p.est_seconds == pytest.approx(p.particles * p.est_steps / p.throughput)
     fluid = (p.domain_length / p.dp) * (0.4 / p.dp)
@@ -308,14 +308,18 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
 
 
 def test_default_scene_expected_height_against_its_measured_run():
-    """The quick-start run (default scene, dp 20 mm, alpha 0.01, gauge at 2 L) measured
-    31.0 mm against 39.0 mm linear (0.80, README).  The planner's model, fitted on the Kobe
-    case, expects 0.71 there: it errs towards more loss on this other wave and depth
-    (so towards finer dp), and says the artificial viscosity takes most of it."""
+    """The default scene (dp 20 mm, no artificial viscosity, laminar nu 1e-6, coefsound 14, gauge
+    at 2 L): the decay benchmark's training case measured 0.86 of the linear tier's height at 2 L
+    (4.5 % per wavelength, 4.1 % near the piston; docs/notes/training-numerics.md).  The planner's
+    model, fitted on the Kobe case, expects 0.85: all of it numerical, none viscous.  With the
+    former alpha 0.01 it expected 0.71 (measured 0.77), most of the loss the viscosity's."""
     p = plan(load_scene("default"))
     scene = load_scene("default")
-    loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.01, coefsound=20.0)
-    assert 0.65 < loss.ratio <= 0.80 and loss.viscous < loss.numerical
+    assert (scene.numerics.alpha, scene.numerics.laminar_nu, scene.numerics.coefsound) == (0.0, 1e-6, 14.0)
+    loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.0, coefsound=14.0)
+    assert 0.80 < loss.ratio <= 0.90 and loss.viscous == 1.0
     assert f"expected SPH height at 2.75 m: {loss.ratio:.0%}" in " ".join(p.reasons)
-    assert any("artificial viscosity alone" in w for w in p.warnings)
+    assert not any("artificial viscosity alone" in w for w in p.warnings)
+    old = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.01, coefsound=20.0)
+    assert 0.65 < old.ratio < 0.75 and old.viscous < old.numerical
     assert scene.numerics.dp == 0.02

@@ -662,6 +662,12 @@ def sph_config(scene: Scene, dp: float, domain: float, damping: float) -> SPHCon
         raise SceneError(f"{scene.source}: the planned SPH tank is invalid: {e}") from e
 
 
+def _settle_words(cfg: SPHConfig) -> str:
+    if cfg.settle_c0 < cfg.c0 and cfg.settle_time > 0:
+        return f"{cfg.settle_time:g} s settle (the steps of {cfg.settle_run_time:.3g} s: mostly at a lower sound speed)"
+    return f"{cfg.settle_time:g} s settle"
+
+
 def cost_rule(scene: Scene, cfg: SPHConfig, run_time: float, backend: str,
               throughput_file: Optional[Path]) -> Decision:
     """(particles, steps, dt, seconds, throughput, its source) of the SPH run on ``backend``."""
@@ -669,12 +675,11 @@ def cost_rule(scene: Scene, cfg: SPHConfig, run_time: float, backend: str,
     d = Decision(None, warnings=list(more))
     particles = estimate_particles(cfg.length, cfg.depth, cfg.dp, cfg.top, cfg.boundary_layers, cfg.piston_travel,
                                    scene.obstacle)
-    settle = cfg.settle_time
     dt = cfg.cfl * cfg.h / cfg.c0
-    steps = int(math.ceil((run_time + settle) / dt))
+    steps = int(math.ceil((run_time + cfg.settle_run_time) / dt))
     seconds = particles * steps / throughput
     d.reasons.append(f"time step ~ cfl h / c0 = {cfg.cfl:g} x {cfg.h * 1e3:.3g} mm / {cfg.c0:.3g} m/s = {dt:.3g} s: "
-                     f"{steps:,} steps for {settle:g} s settle + {run_time:.3g} s")
+                     f"{steps:,} steps for {_settle_words(cfg)} + {run_time:.3g} s")
     if seconds > SLOW_RUN_SECONDS and backend == "cpu":
         gpu = particles * steps / GPU_THROUGHPUT_ESTIMATE
         d.warnings.append(f"this run would take {_human_seconds(seconds)} on the CPU; on a GPU "
@@ -855,9 +860,9 @@ def _coupled(scene: Scene, wave: Wave, dp: Optional[float], run_time: float, bac
     particles = estimate_particles(cfg.length, cfg.depth, cfg.dp, cfg.top, cfg.boundary_layers, cfg.piston_travel,
                                    cfg.obstacle)
     dt = cfg.cfl * cfg.h / cfg.c0
-    steps = int(math.ceil((run_time - start + cfg.settle_time) / dt))
+    steps = int(math.ceil((run_time - start + cfg.settle_run_time) / dt))
     seconds = particles * steps / throughput
-    reasons.append(f"time step ~ cfl h / c0 = {dt:.3g} s: {steps:,} steps for {cfg.settle_time:g} s settle + "
+    reasons.append(f"time step ~ cfl h / c0 = {dt:.3g} s: {steps:,} steps for {_settle_words(cfg)} + "
                    f"{run_time - start:.3g} s of SPH")
     domain, full_damping = domain_rule(scene, wave).value
     full = sph_config(scene, dp_used, domain, full_damping)

@@ -88,6 +88,9 @@ steady_cycles = 6
 
 [numerics]
 dp = 0.02
+coefsound = 14.0
+alpha = 0.0
+laminar_nu = 1e-6
 """
 
 

@@ -152,6 +152,13 @@ class SPHConfig:
         """Sound speed of the settle's first two phases (at most c0)."""
         return min(self.c0, self.settle_coefsound * math.sqrt(self.gravity * self.depth))
 
+    @property
+    def settle_run_time(self) -> float:
+        """The settle as seconds of steps at c0: the first two phases, run at settle_c0, take
+        steps settle_c0 / c0 times as many per second (the planner's cost)."""
+        (t1, _), (t2, _), (t3, _) = self.settle_phases()
+        return (t1 + t2) * self.settle_c0 / self.c0 + t3
+
     def settle_phases(self) -> list[tuple[float, float]]:
         """(duration s, velocity relaxation rate 1/s) of the settle's three phases."""
         free = self.settle_free_fraction * self.settle_time
