@@ -186,7 +186,11 @@ class WaveTankEnv(gym.Env):
 
     * v0: the initial version.  The ``reward`` argument (``"zero_crossing"``) was added
       later without changing the default contract (``"rms"``): default episodes are
-      reward for reward the same.
+      reward for reward the same.  The default scene's SPH numerics (``model="sph"``) are
+      coefsound 14, no artificial viscosity and water's laminar viscosity, and a bed pressure
+      sensor is read 2 dp into the fluid and carried onto the bed: SPH observations of the
+      default scene differ from those of the solver's defaults (alpha 0.01, coefsound 20) by
+      what ``docs/notes/training-numerics.md`` measures; the linear tier's are unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
