@@ -251,13 +251,15 @@ def test_bench_json_reports_the_sph_env_step_and_first_resets(capsys):
     assert [r["case"] for r in rows] == ["env_sph_tiny"]
     r = rows[0]
     assert 2000 < r["particles"] < 3000 and r["control_interval"] == pytest.approx(0.1)
-    # the settle's 0.2 s and the interval's 0.1 s in steps of at most cfl h / c0 (the tank's dt_ref)
+    # the settle's 0.2 s (its first phase at the settle's lower sound speed: settle_run_time) and the
+    # interval's 0.1 s in steps of at most cfl h / c0 (the tank's dt_ref)
     from wavegym.scene import load_scene
     from wavegym.plan import build_model, plan
 
     tank = build_model(plan(load_scene("tiny"), model="sph"), load_scene("tiny"))
     assert isinstance(tank, SPHTank)
-    assert r["settle_steps"] >= 0.2 / tank.dt_ref - 1 and r["solver_steps_per_interval"] >= 0.1 / tank.dt_ref - 1
+    assert tank.config.settle_run_time < tank.config.settle_time == 0.2
+    assert r["settle_steps"] >= tank.config.settle_run_time / tank.dt_ref - 1 and r["solver_steps_per_interval"] >= 0.1 / tank.dt_ref - 1
     assert r["solver_steps_per_interval"] < 3 * 0.1 / tank.dt_ref
     assert 0 < r["first_reset_cached_s"] < r["first_reset_settle_s"]
     assert 0 <= r["outside_solver_fraction"] < 1 and r["particle_steps_per_s"] > 0

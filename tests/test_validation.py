@@ -224,10 +224,11 @@ def test_hydrostatic_coarse():
     assert paper["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
     assert paper["diffusion"] == "molteni" and paper["coefh"] == 2.0
     # the bottom sensor reads low: the Molteni diffusion drains the density next to the bottom, more the
-    # longer it runs (bottom / mid-depth measured -38.6 / -6.0 % after the 8 s settle and 1 s; mid-depth
-    # -2.1 % after a 1 s settle, -2.7 % after 2 s); the drain is the bottom's, not the column's
+    # longer it runs; the drain is the bottom's more than the column's.  Bottom / mid-depth measured
+    # -26.1 / -8.6 % after the 8 s settle (7 s of it at half the sound speed, settle_coefsound) and 1 s;
+    # -38.6 / -6.0 % when the whole settle ran at c0, mid-depth -2.1 % after a 1 s settle, -2.7 % after 2 s
     assert paper["error_pct"] < -10.0
-    assert abs(paper["mid_error_pct"]) < 0.25 * abs(paper["error_pct"])
+    assert abs(paper["mid_error_pct"]) < 0.4 * abs(paper["error_pct"])
     assert paper["max_density_variation"] < 0.01
     # the Fourtakas diffusion leaves the hydrostatic part alone: the bottom sensor within 2 %
     # of rho g h (measured -0.06 %, mid-depth +0.22 %, after the 8 s settle and 1 s)
