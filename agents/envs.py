@@ -257,6 +257,13 @@ class AmplitudeResidual(gym.Wrapper):
     With the commands that made the measured waves in view, a policy can infer the tank's
     gain (measured over expected height) and correct for it; ``info["amplitude_scale"]`` and
     ``info["measured_height"]`` report the scale applied and the measurement.
+
+    ``change_penalty`` (default 0) is subtracted from the reward times |a - a_prev|, the
+    change of the correction from the last decision (the first decision's change is from 0,
+    the open loop): a wave answers a change of stroke only a loop delay later, so a correction
+    that keeps moving by a few per cent a period leaves the height wandering around the target
+    where a held one would settle; an absolute (not squared) change makes small corrections
+    cost as much per unit as large ones.  ``info["action_change"]`` reports |a - a_prev|.
     """
 
     LOG_FLOOR = -3.0
@@ -264,7 +271,7 @@ class AmplitudeResidual(gym.Wrapper):
 
     def __init__(self, env: gym.Env, decision_interval: float = 0.5, max_scale: float = 2.5,
                  history_seconds: float = 6.0, ramp_periods: float = 2.0, n_waves: int = 2,
-                 env_observation: bool = False):
+                 env_observation: bool = False, change_penalty: float = 0.0):
         from agents.baselines import GaugeHeight, actuator_amplitude_limit
 
         super().__init__(env)
@@ -276,6 +283,9 @@ class AmplitudeResidual(gym.Wrapper):
                              f"got {decision_interval!r}")
         if not (math.isfinite(max_scale) and max_scale > 1):
             raise ValueError(f"max_scale must be > 1, got {max_scale!r}")
+        if not (math.isfinite(change_penalty) and change_penalty >= 0):
+            raise ValueError(f"change_penalty must be >= 0, got {change_penalty!r}")
+        self.change_penalty = float(change_penalty)
         self.n_inner = int(round(ratio))
         self.decision_interval = self.n_inner * dt
         self.dt = dt
@@ -364,9 +374,11 @@ class AmplitudeResidual(gym.Wrapper):
             n += 1
             if terminated or truncated:
                 break
+        change = abs(a - self._a)
         self._a = a
         self._k += 1
         height = self._measure()
         self._push(height, a)
-        info = {**info, "amplitude_scale": s1, "measured_height": height}
-        return self._features(obs), total / max(n, 1), terminated, truncated, info
+        info = {**info, "amplitude_scale": s1, "measured_height": height, "action_change": change}
+        reward = total / max(n, 1) - self.change_penalty * change
+        return self._features(obs), reward, terminated, truncated, info

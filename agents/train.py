@@ -14,7 +14,7 @@ The config (TOML, see configs/agents/) has these tables:
 * ``[agent]`` action: "piston" (the environment's own action, the default) or "residual"
   (a correction to the amplitude of the inverse-Biesel stroke, agents.envs.AmplitudeResidual,
   with decision_interval, max_scale, history_seconds, ramp_periods, n_waves,
-  env_observation); for "piston": reference_clock (true: append the reference wave at the
+  env_observation, change_penalty); for "piston": reference_clock (true: append the reference wave at the
   target period to the observation, agents.envs.ReferenceClock; default true),
   clock_features (["phase", "reference"] by default, or either), clock_period (s; absent:
   each episode's target period);
@@ -22,7 +22,9 @@ The config (TOML, see configs/agents/) has these tables:
   far gauge's height over Biesel's) and loss_per_wavelength, each a number, [low, high] or
   a list of [low, high] (held-out bands between them); absent: the lossless tank;
 * ``[algo]``  stable-baselines3 hyperparameters (learning_rate, n_steps, batch_size,
-  gamma, ..., and net_arch for the policy network).
+  gamma, ..., and net_arch and log_std_init for the policy network; learning_rate_final
+  and learning_rate_decay_from: the learning rate falls linearly from learning_rate, at
+  that fraction of total_steps, to learning_rate_final at the end).
 
 Outputs in ``out_dir``: ``config.toml`` (the config used), ``checkpoints/``
 (model, and for SAC the replay buffer, every ``checkpoint_every`` steps),
@@ -56,7 +58,8 @@ from agents.envs import AmplitudeResidual, RandomTank, ReferenceClock, _interval
 ALGORITHMS = ("ppo", "sac")
 RUN_KEYS = {"algorithm", "seed", "n_envs", "total_steps", "out_dir", "checkpoint_every", "eval_every", "eval_targets",
             "eval_episode_length", "eval_tanks"}
-RESIDUAL_KEYS = {"decision_interval", "max_scale", "history_seconds", "ramp_periods", "n_waves", "env_observation"}
+RESIDUAL_KEYS = {"decision_interval", "max_scale", "history_seconds", "ramp_periods", "n_waves", "env_observation",
+                 "change_penalty"}
 AGENT_KEYS = {"action", "reference_clock", "clock_period", "clock_features"} | RESIDUAL_KEYS
 ACTIONS = ("piston", "residual")
 TANK_KEYS = {"gain", "loss_per_wavelength"}
@@ -138,6 +141,7 @@ def check_config(cfg: dict[str, Any], source: str = "<config>") -> dict[str, Any
     tanks = run.setdefault("eval_tanks", [[1.0, 0.0]])
     if not (isinstance(tanks, list) and tanks and all(isinstance(t, list) and len(t) == 2 for t in tanks)):
         raise ConfigError(f"{source}: [run].eval_tanks must be a list of [gain, loss_per_wavelength], got {tanks!r}")
+    learning_rate(dict(cfg.get("algo", {})), source)  # the schedule's keys checked before anything is built
     out = {"run": run, "env": dict(cfg.get("env", {})), "agent": agent, "tank": tank,
            "algo": dict(cfg.get("algo", {})), "evaluate": dict(cfg.get("evaluate", {})), "source": source}
     return out
@@ -216,8 +220,39 @@ def algorithm_class(name: str):
     return {"ppo": PPO, "sac": SAC}[name]
 
 
+class LearningRateDecay:
+    """SB3 schedule: ``start`` until ``decay_from`` of the run, then linearly to ``end`` at its end.
+    SB3 passes the progress remaining (1 at the start of the run, 0 at total_steps), counted over
+    the whole run also when it is resumed."""
+
+    def __init__(self, start: float, end: float, decay_from: float = 0.0):
+        self.start, self.end, self.decay_from = float(start), float(end), float(decay_from)
+
+    def __call__(self, progress_remaining: float) -> float:
+        done = 1.0 - float(progress_remaining)
+        if done <= self.decay_from:
+            return self.start
+        return self.start + (self.end - self.start) * (done - self.decay_from) / (1.0 - self.decay_from)
+
+
+def learning_rate(algo: dict[str, Any], source: str = "<config>"):
+    """[algo]'s learning rate: a number, or a :class:`LearningRateDecay` when learning_rate_final is
+    given; pops the decay keys from ``algo``."""
+    final = algo.pop("learning_rate_final", None)
+    decay_from = algo.pop("learning_rate_decay_from", 0.0)
+    start = float(algo.get("learning_rate", 3e-4))
+    if final is None:
+        return start
+    if not (isinstance(decay_from, (int, float)) and 0.0 <= decay_from < 1.0):
+        raise ConfigError(f"{source}: [algo].learning_rate_decay_from must lie in [0, 1), got {decay_from!r}")
+    if not (isinstance(final, (int, float)) and final > 0):
+        raise ConfigError(f"{source}: [algo].learning_rate_final must be positive, got {final!r}")
+    return LearningRateDecay(start, float(final), float(decay_from))
+
+
 def build_model(cfg: dict[str, Any], env, log_dir: Path | None = None):
     algo = dict(cfg["algo"])
+    algo["learning_rate"] = learning_rate(algo, cfg.get("source", "<config>"))
     policy_kwargs = dict(algo.pop("policy_kwargs", {}) or {})
     if "net_arch" in algo:
         policy_kwargs["net_arch"] = list(algo.pop("net_arch"))
