@@ -5,6 +5,7 @@
                               [--out DIR] [--tag NAME]
     python -m agents.evaluate --config configs/agents/ppo_linear.toml --controllers inverse_biesel ...
     python -m agents.evaluate --run runs/agents/ppo_residual --tank-gain 0.6 ...   (a held-out linear tank)
+    python -m agents.evaluate --run runs/agents/ppo_residual --tier sph --numerics coefsound=40,alpha=0.005 ...
     python -m agents.evaluate --gap runs/.../eval_linear.json runs/.../eval_sph.json [more_sph.json ...]
     python -m agents.evaluate --summary docs/agents/a.json docs/agents/b.json ...   (mean and worst case)
 
@@ -16,8 +17,10 @@ last four target periods, the time to reach the target the end of the first
 wave from which on every two-wave mean stays within 5 % of it
 (:mod:`agents.rollout`).  On the linear tier the tank is the lossless one
 unless ``--tank-gain`` / ``--loss-per-wavelength`` set another (the far gauge's
-height over Biesel's, :class:`agents.envs.RandomTank`); the policy and the
-baselines run on the same tank, targets and episode length.  Writes ``TAG.csv`` (one row
+height over Biesel's, :class:`agents.envs.RandomTank`); on the SPH tier
+``--numerics KEY=V,...`` replaces keys of the scene's [numerics] (checked as the
+scene file's would be).  The policy and the baselines run on the same tank,
+targets and episode length.  Writes ``TAG.csv`` (one row
 per controller and target), ``TAG.json`` (the same plus means) and ``TAG.png``
 (achieved vs target, and the gauge record of one target per controller) to
 ``--out`` (default: the run folder, or runs/agents/baselines), and prints a
@@ -67,18 +70,32 @@ def make_actor(name: str, env, model=None):
     return rollout.ControllerActor(make_baseline(name, base.scene, base.target_period))
 
 
+def scene_with_numerics(cfg, scene: str | None, numerics: dict):
+    """The evaluation's scene (``scene`` or the config's [env].scene) with keys of its [numerics]
+    replaced by ``numerics``, checked as the scene file's would be."""
+    from wavegym.scene import load_scene
+    from wavegym.validation.table5 import with_numerics
+
+    return with_numerics(load_scene(scene or cfg["env"].get("scene")), dict(numerics))
+
+
 def run_evaluation(cfg, controllers, targets, tier: str | None = None, scene: str | None = None,
                    episode_seconds: float | None = None, model=None, seed: int = 0, log=print,
-                   tank: dict | None = None):
+                   tank: dict | None = None, numerics: dict | None = None):
     """{controller: rollout.evaluate(...) result} plus the env settings used.  Every controller gets
     its own environment of the same settings and tank (``tank``: gain and loss_per_wavelength of the
     linear tier, default the lossless tank; ignored on the SPH tier); the policy's has the config's
-    agent wrappers, the baselines drive the piston directly."""
+    agent wrappers, the baselines drive the piston directly.  ``numerics`` replaces keys of the
+    scene's [numerics] (the SPH tier's; refused on the linear tier, which has none)."""
     overrides = {}
     if tier:
         overrides["model"] = tier
     if scene:
         overrides["scene"] = scene
+    if numerics:
+        if (tier or cfg["env"].get("model")) == "linear":
+            raise ValueError(f"--numerics {numerics} apply to the SPH tier only, not the linear tier")
+        overrides["scene"] = scene_with_numerics(cfg, scene, numerics)
     if episode_seconds:
         overrides["episode_seconds"] = float(episode_seconds)
     out, settings = {}, None
@@ -99,6 +116,8 @@ def run_evaluation(cfg, controllers, targets, tier: str | None = None, scene: st
                         "particles": int(base.model.n_particles)}
             if base.tier == "linear":
                 settings["tank"] = {**NOMINAL_TANK, **(tank or {})}
+            if numerics:
+                settings["numerics"] = dict(numerics)
         actor = make_actor(name, env, model)
         t0 = time.perf_counter()
         res = rollout.evaluate(actor, env, targets, seed=seed, keep_series=True)
@@ -234,6 +253,9 @@ def condition_label(summary: dict) -> str:
     if tank and tank != NOMINAL_TANK:
         label += f", gain {tank['gain']:g}" + (f", loss/L {tank['loss_per_wavelength']:g}"
                                                if tank["loss_per_wavelength"] else "")
+    if summary.get("numerics"):
+        label += " (" + ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                                  for k, v in sorted(summary["numerics"].items())) + ")"
     return label + f", {summary['episode_seconds']:g} s"
 
 
@@ -295,6 +317,8 @@ def main(argv=None) -> int:
                     help="linear tier: the far gauge's height over Biesel's (default 1: the lossless tank)")
     ap.add_argument("--loss-per-wavelength", type=float, default=None,
                     help="linear tier: the share of the gain lost per wavelength travelled (default 0)")
+    ap.add_argument("--numerics", metavar="KEY=V,...",
+                    help="SPH tier: replace keys of the scene's [numerics], e.g. coefsound=40,alpha=0.005")
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args(argv)
     if args.gap:
@@ -305,6 +329,14 @@ def main(argv=None) -> int:
     if args.summary:
         print(summary_table(*args.summary))
         return 0
+    numerics = None
+    if args.numerics:
+        from wavegym.validation.table5 import parse_numerics
+
+        try:
+            numerics = dict(parse_numerics(args.numerics))
+        except ValueError as e:
+            ap.error(f"--numerics: {e}")
     import torch
 
     torch.set_num_threads(args.threads)
@@ -321,12 +353,19 @@ def main(argv=None) -> int:
         model, path = load_policy(args.run, args.model_file, cfg["run"]["algorithm"])
         meta["model_file"] = str(path)
         meta["algorithm"] = cfg["run"]["algorithm"]
+    if numerics:  # a bad key or value is one line, before a model or a tank is built
+        if (args.tier or cfg["env"].get("model")) == "linear":
+            ap.error("--numerics applies to the SPH tier only (give --tier sph)")
+        try:
+            scene_with_numerics(cfg, args.scene, numerics)
+        except ValueError as e:
+            ap.error(f"--numerics: {e}")
     targets = args.targets or cfg["run"].get("eval_targets") or [0.03, 0.05, 0.07, 0.09]
     tank = {k: v for k, v in (("gain", args.tank_gain), ("loss_per_wavelength", args.loss_per_wavelength))
             if v is not None}
     results, settings = run_evaluation(cfg, args.controllers, targets, tier=args.tier, scene=args.scene,
                                        episode_seconds=args.episode_seconds, model=model, seed=args.seed,
-                                       tank=tank or None)
+                                       tank=tank or None, numerics=numerics)
     out = args.out or args.run or Path("runs/agents/baselines")
     tag = args.tag or f"eval_{settings['tier']}"
     summary = write_results(results, settings, out, tag, meta)

@@ -332,3 +332,57 @@ def test_evaluate_on_a_held_out_tank_writes_it_and_the_settle_times(tmp_path):
     assert ib["settled"] == 0 and fb["settled"] == 0
     table = evaluate.summary_table(tmp_path / "g06.json")
     assert "| linear, gain 0.6, 12 s | 50 | inverse Biesel (open loop) | 41." in table
+
+
+SMOOTH_CONFIG = ROOT / "configs" / "agents" / "ppo_residual_smooth.toml"
+
+
+def test_change_penalty_is_taken_off_the_reward_as_configured():
+    """The smooth config's reward is the plain one minus change_penalty x |a - a_prev|, the change
+    from the last decision (from 0, the open loop, at the first); a no-op penalty fails it."""
+    cfg = load_config(SMOOTH_CONFIG)
+    assert cfg["agent"]["change_penalty"] == 0.25
+    plain_cfg = load_config(SMOOTH_CONFIG)
+    plain_cfg["agent"]["change_penalty"] = 0.0
+    env, plain = (make_env(c, env_overrides={"episode_seconds": 12.0}) for c in (cfg, plain_cfg))
+    tank = {"tank_gain": 0.75, "loss_per_wavelength": 0.0, "target_height": 0.05}
+    env.reset(seed=0, options=tank)
+    plain.reset(seed=0, options=tank)
+    for a in (0.0, 0.4, 0.4, -0.2, 0.6, 0.6, 0.6, 0.6, 0.6, 0.1):  # the reward opens after ~3 s
+        _, r, *_, info = env.step(np.float32([a]))
+        _, r0, *_, info0 = plain.step(np.float32([a]))
+        assert info["measured_height"] == info0["measured_height"]  # the same tank and stroke
+        assert r == pytest.approx(r0 - 0.25 * info["action_change"], abs=1e-12)
+    assert info["action_change"] == pytest.approx(0.5) and r0 > 0
+    with pytest.raises(ValueError, match="change_penalty"):
+        make_env({**cfg, "agent": {**cfg["agent"], "change_penalty": -1.0}})
+
+
+def test_learning_rate_falls_over_the_configured_part_of_the_run():
+    from agents.train import LearningRateDecay, build_model
+
+    cfg = load_config(SMOOTH_CONFIG)
+    cfg["algo"]["batch_size"] = 40  # one env here: a 40-decision rollout
+    model = build_model(cfg, make_env(cfg, env_overrides={"episode_seconds": 4.0}))
+    # SB3 passes the progress remaining: 1 at the start, 0 at total_steps
+    assert [model.lr_schedule(p) for p in (1.0, 0.5, 0.25, 0.0)] == pytest.approx([1e-3, 1e-3, 5.5e-4, 1e-4])
+    assert LearningRateDecay(1.0, 0.0)(0.5) == 0.5
+    with pytest.raises(ConfigError, match="learning_rate_decay_from"):
+        check_config({"run": {"algorithm": "ppo"}, "algo": {"learning_rate_final": 1e-4,
+                                                            "learning_rate_decay_from": 1.0}})
+
+
+def test_evaluate_numerics_reach_the_sph_scene_and_bad_ones_fail_in_one_line(capsys):
+    from agents import evaluate
+
+    cfg = load_config(RESIDUAL_CONFIG)
+    scene = evaluate.scene_with_numerics(cfg, None, {"coefsound": 40.0, "alpha": 0.005})
+    assert (scene.numerics.coefsound, scene.numerics.alpha, scene.numerics.dp) == (40.0, 0.005, 0.02)
+    for numerics, msg in (("coefsund=40", "coefsund is not a known key"), ("coefsound40", "expected key=value")):
+        with pytest.raises(SystemExit) as e:
+            evaluate.main(["--config", str(RESIDUAL_CONFIG), "--controllers", "inverse_biesel", "--tier", "sph",
+                           "--numerics", numerics])
+        assert e.value.code == 2 and msg in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        evaluate.main(["--config", str(RESIDUAL_CONFIG), "--controllers", "inverse_biesel", "--numerics", "alpha=0.1"])
+    assert "SPH tier only" in capsys.readouterr().err
