@@ -42,18 +42,18 @@ def test_high_frequency_std_measures_only_the_fast_part():
     assert checks.high_frequency_std(t, drifting, 10.0) < 0.5
 
 
-def test_without_density_diffusion_the_pressure_is_noisier_and_biased(noise):
+def test_without_density_diffusion_the_pressure_is_noisier(noise):
     off, on = noise[0.0], noise[0.1]
-    # above 10 Hz: measured 7.1 Pa against 2.5 Pa on the bottom sensor, 2.4 against 0.6 Pa near the surface
-    assert off["std_hf_bottom"] > 2.0 * on["std_hf_bottom"]
+    # above 10 Hz: measured 3.99 against 2.60 Pa on the bottom sensor (read 2 dp up), 2.91 against 1.79 Pa
+    # at mid-depth, 2.37 against 0.58 Pa near the surface
+    assert off["std_hf_bottom"] > 1.3 * on["std_hf_bottom"]
+    assert off["std_hf_mid"] > 1.3 * on["std_hf_mid"]
     assert off["std_hf_near_surface"] > 2.0 * on["std_hf_near_surface"]
-    assert off["std_hf_mid"] > on["std_hf_mid"]
     # with delta = 0.1 the noise is a small fraction of rho g h
     assert on["std_hf_bottom"] < 0.005 * RHO_G_H
-    # the undiffused wall-side densities also bias the bottom sensor (measured -7 %),
-    # far beyond the 2 % hydrostatic target that delta = 0.1 meets
-    assert off["mean_error_pct_bottom"] < -3.0
-    assert abs(on["mean_error_pct_bottom"]) < 2.0
+    # the bed sensor, read in the fluid 2 dp up, is not biased by the undiffused wall-side densities
+    # (extrapolated onto the wall it read -7 % at delta = 0): both within the 2 % hydrostatic target
+    assert abs(off["mean_error_pct_bottom"]) < 2.0 and abs(on["mean_error_pct_bottom"]) < 2.0
 
 
 def test_pressure_noise_grows_with_depth(noise):
