@@ -141,6 +141,21 @@ def configure(p: argparse.ArgumentParser) -> None:
     dc.add_argument("--record", action="store_true", help="also keep the probe record (npz)")
     dc.add_argument("--report", action="store_true", help="only rebuild <out>/decay.md from the JSON there")
 
+    wn = sub.add_parser("window", help="the coupled window's incident wave against the linear tier, its reflection",
+                        description="A Kobe scene with the coupled tier and gauges 0.5-1.4 L past the window's "
+                                    "generation zone: height, phase and mean level against the linear tier at the "
+                                    "same x, incident and reflected waves (Goda & Suzuki pairs, Mansard & Funke), "
+                                    "CPU seconds and particles; writes <out>/<case>_dp<dp>mm.json (and .npz) and "
+                                    "<out>/window.md (a JSON of the same parameters and code is not run again).")
+    wn.add_argument("--case", default="kobe_T1.15_A50.5_h0.40", help="a regular-wave scene (default "
+                                                                     "kobe_T1.15_A50.5_h0.40)")
+    wn.add_argument("--dp", type=float, default=0.027, help="particle spacing in the window (m; default 0.027)")
+    wn.add_argument("--numerics", default="", metavar="KEY=V[,KEY=V...]",
+                    help="replace keys of the scene's [numerics], e.g. coefh=1.2")
+    wn.add_argument("--out", type=Path, default=DEFAULT_OUT / "window",
+                    help=f"output folder (default {DEFAULT_OUT / 'window'})")
+    wn.add_argument("--report", action="store_true", help="only rebuild <out>/window.md from the JSON there")
+
     tm = sub.add_parser("tier-map", help="the linear tier's error against steepness, Ursell number and Stokes a2/a1",
                         description="From cached linear-tier Table 5 results: error against the experiment per "
                                     "case against measures of nonlinearity, beside the paper's SPH, with the "
@@ -158,13 +173,13 @@ def run(args: argparse.Namespace) -> int:
     what = getattr(args, "validate_command", None)
     if what is None:
         print("wavegym validate: choose one of table5, report, convergence, hydrostatic, checks, chart, bench-chart, "
-              "obstacle, tier-map, decay "
+              "obstacle, tier-map, decay, window "
               "(wavegym validate -h)", file=sys.stderr)
         return 2
     return {"table5": _table5, "report": _report, "convergence": _convergence, "hydrostatic": _hydrostatic,
             "checks": _checks, "chart": _chart,
             "bench-chart": _bench_chart, "obstacle": _obstacle,
-            "tier-map": _tier_map, "decay": _decay}[what](args)
+            "tier-map": _tier_map, "decay": _decay, "window": _window}[what](args)
 
 
 def _log(msg: str) -> None:
@@ -354,4 +369,24 @@ def _decay(args) -> int:
                          keep_record=args.record)
     print(D.markdown([r]))
     print(f"table: {D.write_report(args.out)}")
+    return 0
+
+
+def _window(args) -> int:
+    from ..errors import SceneError
+    from . import window as W
+
+    if args.report:
+        print(W.write_report(args.out).read_text(encoding="utf-8"))
+        return 0
+    if not (args.dp > 0):
+        raise SceneError(f"--dp: expected a positive spacing in m, got {args.dp!r}")
+    numerics = dict(_numerics_arg(args.numerics))
+    try:
+        W.setup(args.case, args.dp, numerics)  # a bad case, key or window fails here, before the settle
+    except ValueError as e:
+        raise SceneError(f"wavegym validate window: {e}") from None
+    r = W.run_cached(args.case, args.dp, args.out, numerics, log=_log, command=_command_line())
+    print(W.markdown([r]))
+    print(f"table: {W.write_report(args.out)}")
     return 0
