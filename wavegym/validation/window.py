@@ -178,7 +178,6 @@ def simulate(case: str, dp: float, numerics: Optional[dict] = None, log=print) -
 
     numerics = dict(numerics or {})
     scene, p, base, gauges, _ = setup(case, dp, numerics)
-    w = p.window
     log(p.describe())
     model = build_model(p, scene)
     c0 = time.process_time()
