@@ -9,5 +9,6 @@
 * :mod:`.sph_checks` - the SPH tank against hydrostatics, a dam-break experiment
   and linear theory (the numbers of docs/sph-physics.md);
 * :mod:`.charts` - error against cost, throughput against particle count;
+* :mod:`.window` - the coupled window's incident wave against the linear tier, and its reflection;
 * :mod:`.cli` - ``wavegym validate ...``.
 """
