@@ -41,6 +41,7 @@ def test_analysis_recovers_height_phase_and_mean_level():
         assert g["height_error_pct"] == pytest.approx(-4.0, abs=0.1)
         assert g["phase_error_T"] == pytest.approx(0.02, abs=0.002)  # positive: the window's wave lags
         assert g["mean_level_over_H"] == pytest.approx(0.01, abs=0.001)
+        assert g["first_harmonic_ratio"] == pytest.approx(0.96, rel=1e-6) and g["second_harmonic"] < 1e-9
     assert r["checks"] == {"height": False, "phase": True, "mean_level": True, "reflection": True}
     assert r["max_kr"] < 1e-3
 
@@ -84,3 +85,48 @@ def test_a_window_without_room_for_the_gauges_is_refused():
     assert "\n" not in str(e.value)
     with pytest.raises(ValueError, match="needs regular waves"):
         W.setup("still_water", 0.027)
+
+
+def test_harmonic_amplitudes_recover_a_stokes_like_record():
+    from wavegym.analysis import harmonic_amplitudes
+
+    om = 2 * math.pi / T
+    t = np.arange(0.0, 8 * T, T / 50)
+    y = 0.003 + 0.05 * np.cos(om * t - 0.4) + 0.009 * np.cos(2 * om * t - 0.8) + 0.001 * np.sin(3 * om * t)
+    z = harmonic_amplitudes(t, y, om)
+    assert z == pytest.approx([0.05 * np.exp(-0.4j), 0.009 * np.exp(-0.8j), -0.001j], abs=1e-12)
+
+
+def test_a_record_is_analysed_again_without_a_run(tmp_path, monkeypatch):
+    """The JSON is read while its key holds; without it, the npz record of the same parameters and solver
+    code is analysed again; a record of another key is run again."""
+    from wavegym.plan import build_model, plan
+
+    calls = []
+
+    def fake_simulate(case, dp, numerics=None, log=print):  # the linear tier as the "window"
+        calls.append(case)
+        scene, p, base, gauges, _ = W.setup(case, dp, numerics)
+        ref = build_model(plan(scene, model="linear", duration=p.duration), scene)
+        ref.advance(p.duration)
+        t, v = ref.samples()
+        j = [[q.name for q in scene.probes].index(g.name) for g in gauges]
+        meta = {k: 0 for k in ("sph_start", "particles", "steps", "cpu_seconds", "wall_seconds",
+                               "settle_cpu_seconds", "settle_steps", "threads", "leaked", "planned_seconds")}
+        return {"t": t, "values": 0.97 * v[:, j], "t_linear": t, "values_linear": v[:, j],
+                "names": [g.name for g in gauges], "x": [g.x for g in gauges], "meta": meta}
+
+    monkeypatch.setattr(W, "simulate", fake_simulate)
+    case, dp = "kobe_T1.95_A50.5_h0.40", 0.04
+    r = W.run_cached(case, dp, tmp_path, log=lambda m: None, command="test")
+    assert len(calls) == 1 and r["command"] == "test"
+    g = next(g for g in r["gauges"] if g["name"] == "w100")
+    assert g["first_harmonic_ratio"] == pytest.approx(0.97, rel=1e-9) and r["max_kr"] < 0.01
+    assert W.run_cached(case, dp, tmp_path, log=lambda m: None) == r and len(calls) == 1
+    W.result_path(tmp_path, case, dp, {}).unlink()
+    assert W.run_cached(case, dp, tmp_path, log=lambda m: None)["gauges"] == r["gauges"] and len(calls) == 1
+    W.result_path(tmp_path, case, dp, {}).unlink()
+    monkeypatch.setattr(W, "FORMAT", W.FORMAT + 1)  # another record key
+    W.run_cached(case, dp, tmp_path, log=lambda m: None)
+    assert len(calls) == 2
+    assert "w100" in W.write_report(tmp_path).read_text()

@@ -663,14 +663,21 @@ class Reflection:
     t_end: float
 
 
-def _harmonic_amplitude(t: np.ndarray, y: np.ndarray, omega: float, n_harmonics: int = 3) -> complex:
-    """Complex amplitude Z of y ~ Re(Z e^{i omega t}), least squares with the mean and harmonics
-    2..n_harmonics beside it (a steep wave's harmonics then do not leak into the first)."""
+def harmonic_amplitudes(t, y, omega: float, n_harmonics: int = 3) -> np.ndarray:
+    """Complex amplitudes Z_n, n = 1..n_harmonics, of y ~ mean + sum Re(Z_n e^{i n omega t}), by least
+    squares over the samples given (whole periods keep the harmonics apart)."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
     cols = [np.ones_like(t)]
     for n in range(1, n_harmonics + 1):
         cols += [np.cos(n * omega * t), np.sin(n * omega * t)]
     c, *_ = np.linalg.lstsq(np.stack(cols, axis=1), y, rcond=None)
-    return complex(c[1] - 1j * c[2])
+    return c[1::2] - 1j * c[2::2]
+
+
+def _harmonic_amplitude(t: np.ndarray, y: np.ndarray, omega: float, n_harmonics: int = 3) -> complex:
+    """Complex amplitude Z of y ~ Re(Z e^{i omega t}), least squares with the mean and harmonics
+    2..n_harmonics beside it (a steep wave's harmonics then do not leak into the first)."""
+    return complex(harmonic_amplitudes(t, y, omega, n_harmonics)[0])
 
 
 def reflection_analysis(

@@ -37,8 +37,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from .. import theory
-from ..analysis import compare, reflection_analysis, steady_amplitude
+from ..analysis import compare, harmonic_amplitudes, reflection_analysis, steady_amplitude
 from ..probes import ELEVATION, Probe
+from ..fingerprint import source_fingerprint
 from .cache import cache_key, code_version
 
 #: gauges in wavelengths past the generation zone's inner edge: the check point (1 L), a pair 0.25 L
@@ -58,6 +59,9 @@ DAMPING_CLEARANCE_L = 0.05
 BOUNDS = {"height_pct": 3.0, "phase_T": 0.05, "mean_level_H": 0.1, "kr": 0.05}
 #: bump when the layout of a result changes
 FORMAT = 1
+#: what a run's record depends on besides its parameters: the coupled tier and the planner (their imports
+#: reach the solver); this module's part of the run (gauges, window, duration) is in the parameters
+RECORD_ENTRIES = ("wavegym.models.coupled", "wavegym.plan")
 
 
 def gauge_name(f: float) -> str:
@@ -88,6 +92,13 @@ def reflection_start(x: float, x_out: float, period: float, depth: float, ramp_t
     return ramp_time + (2.0 * x_out - x) / cg + margin_periods * period
 
 
+def _harmonics(t, y, period: float, t0: float, t1: float) -> np.ndarray:
+    """First three harmonics' complex amplitudes over the whole periods of [t0, t1]."""
+    n = int(math.floor((t1 - t0) / period + 1e-9))
+    sel = (t >= t0 - 1e-9) & (t < t0 + n * period - 1e-9)
+    return harmonic_amplitudes(t[sel] - t0, y[sel], 2 * math.pi / period)
+
+
 def analyse(t, v, t_lin, v_lin, names: Sequence[str], xs: Sequence[float], period: float, depth: float,
             steady: dict, reflection_window: tuple, target: str, pairs: Sequence[tuple]) -> dict:
     """The window's record against the linear tier's (columns ``names`` at ``xs``).
@@ -103,10 +114,13 @@ def analyse(t, v, t_lin, v_lin, names: Sequence[str], xs: Sequence[float], perio
         c = compare(t, v[:, col[n]], t_lin, v_lin[:, col[n]], t0, t1)
         s = steady_amplitude(t, v[:, col[n]], t0, t1)
         H = 2.0 * c.amplitude_ref
+        z, zl = (_harmonics(tt, vv[:, col[n]], period, t0, t1) for tt, vv in ((t, v), (t_lin, v_lin)))
         gauges.append({"name": n, "x": float(x), "t_start": float(t0), "t_end": float(t1),
                        "amplitude": c.amplitude, "amplitude_linear": c.amplitude_ref,
                        "height_error_pct": c.amplitude_error_pct, "phase_error_T": c.phase_error_s / period,
-                       "mean_level": s.mean_level, "mean_level_over_H": s.mean_level / H, "n_waves": c.n_waves})
+                       "mean_level": s.mean_level, "mean_level_over_H": s.mean_level / H, "n_waves": c.n_waves,
+                       "first_harmonic": abs(z[0]), "first_harmonic_linear": abs(zl[0]),
+                       "first_harmonic_ratio": abs(z[0]) / abs(zl[0]), "second_harmonic": abs(z[1])})
     r0, r1 = reflection_window
 
     def separate(sel):
@@ -261,15 +275,14 @@ def _load_record(path: Path, run_key: str) -> Optional[dict]:
 def run_cached(case: str, dp: float, out, numerics: Optional[dict] = None, log=print, command: str = "") -> dict:
     """:func:`simulate` and :func:`analyse_run`, kept as ``<out>/<case>_dp<dp>mm[_numerics].json`` under a
     key of the parameters and every source (a matching file is read, not run again), and the record as
-    ``.npz`` under a key of the parameters and the coupled tier's sources (what this module adds to the
-    run, the gauges, window and duration, is in the parameters): a change of the analysis alone
-    re-analyses the record without running it again."""
+    ``.npz`` under a key of the parameters and the sources of :data:`RECORD_ENTRIES`: a change of the
+    analysis alone re-analyses the record without running it again."""
     out = Path(out)
     numerics = dict(numerics or {})
     prm = params(case, dp, numerics)
     version = code_version("coupled", (__name__,))
     key = cache_key(prm, version)
-    run_key = cache_key(prm, code_version("coupled"))
+    run_key = cache_key(prm, source_fingerprint(*RECORD_ENTRIES, salt=f"window record {FORMAT}"))
     path = result_path(out, case, dp, numerics)
     if path.exists():
         try:
@@ -346,7 +359,8 @@ def markdown(results: Sequence[dict]) -> str:
     lines += ["", "Every gauge (height, phase and mean level over the planner's steady window of the scene's own "
               "run length; x in wavelengths past the generation zone's inner edge):", "",
               "| case | dp (mm) | gauge | x (m) | x past zone (L) | window (s) | height SPH / linear (mm) | "
-              "error % | phase error / T | mean level / H |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "error % | phase error / T | mean level / H | first harmonic / linear | second harmonic (mm) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(results, key=lambda r: (r["case"], -r["dp"], r["numerics_tag"])):
         for g in r["gauges"]:
             lines.append("| " + " | ".join([
@@ -354,7 +368,8 @@ def markdown(results: Sequence[dict]) -> str:
                 f"{g['t_start']:.1f}-{g['t_end']:.1f}",
                 f"{_f(g['amplitude'], 1, 2e3)} / {_f(g['amplitude_linear'], 1, 2e3)}",
                 _f(g["height_error_pct"], 1, sign=True), _f(g["phase_error_T"], 3, sign=True),
-                _f(g["mean_level_over_H"], 3, sign=True)]) + " |")
+                _f(g["mean_level_over_H"], 3, sign=True), _f(g.get("first_harmonic_ratio"), 3),
+                _f(g.get("second_harmonic"), 1, 1e3)]) + " |")
     lines += ["", "Separations of the first harmonic (incident and reflected), SPH and the linear tier over the same "
               "window:", "",
               "| case | dp (mm) | method | gauges | window (s) | kr SPH % | kr linear % | incident SPH / linear (mm) |",
