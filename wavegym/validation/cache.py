@@ -47,6 +47,23 @@ def cache_key(params: dict, version: str) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
+def read_record(path: Path, key: str, fmt: int, log=print) -> Optional[dict]:
+    """The ``result`` of a record file (JSON with ``format``, ``key``, ``result``) when its key and format
+    match; None (and a line to ``log`` saying why) when it is missing, stale or unreadable."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data.get("key") == key and data.get("format") == fmt:
+            log(f"{path.name}: cached")
+            return data["result"]
+        log(f"{path.name}: stale (other code or parameters); running again")
+    except (OSError, ValueError, AttributeError, KeyError):
+        log(f"{path.name}: unreadable; running again")
+    return None
+
+
 def _finite_json(obj):
     if isinstance(obj, float) and not math.isfinite(obj):
         return None

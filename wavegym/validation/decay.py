@@ -40,7 +40,7 @@ import numpy as np
 from .. import theory
 from ..analysis import NotEnoughWaves, steady_amplitude
 from ..probes import ELEVATION, PRESSURE, Probe
-from .cache import cache_key, code_version
+from .cache import cache_key, code_version, read_record
 from .convergence import decay_fit
 
 #: heights of the pressure profile, as fractions of the depth (bed, h/4, h/2, 3h/4)
@@ -532,17 +532,7 @@ def run_scene_cached(scene_name: Optional[str], out, numerics: Optional[dict] = 
 
 
 def _read_cached(path: Path, key: str, log) -> Optional[dict]:
-    if not path.exists():
-        return None
-    try:
-        data = json.loads(path.read_text())
-        if data.get("key") == key and data.get("format") == FORMAT:
-            log(f"{path.name}: cached")
-            return data["result"]
-        log(f"{path.name}: stale (other code or parameters); running again")
-    except (OSError, ValueError, AttributeError):
-        log(f"{path.name}: unreadable; running again")
-    return None
+    return read_record(path, key, FORMAT, log)
 
 
 def _store(path: Path, key: str, p: dict, res: dict, rec: dict, keep_record: bool) -> None:

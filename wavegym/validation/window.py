@@ -40,7 +40,7 @@ from .. import theory
 from ..analysis import compare, harmonic_amplitudes, reflection_analysis, steady_amplitude
 from ..probes import ELEVATION, Probe
 from ..fingerprint import source_fingerprint
-from .cache import cache_key, code_version
+from .cache import cache_key, code_version, read_record
 
 #: gauges in wavelengths past the generation zone's inner edge: the check point (1 L), a pair 0.25 L
 #: apart ending there, a pair 0.25 L apart ending 0.1 L before the damping zone (which starts 1.5 L past
@@ -284,15 +284,9 @@ def run_cached(case: str, dp: float, out, numerics: Optional[dict] = None, log=p
     key = cache_key(prm, version)
     run_key = cache_key(prm, source_fingerprint(*RECORD_ENTRIES, salt=f"window record {FORMAT}"))
     path = result_path(out, case, dp, numerics)
-    if path.exists():
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if data.get("key") == key and data.get("format") == FORMAT:
-                log(f"{path.name}: cached")
-                return data["result"]
-            log(f"{path.name}: stale (other code or parameters)")
-        except (OSError, ValueError, AttributeError):
-            log(f"{path.name}: unreadable")
+    cached = read_record(path, key, FORMAT, log)
+    if cached is not None:
+        return cached
     from .table5 import git_state
 
     out.mkdir(parents=True, exist_ok=True)
