@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 import warnings
 
 import gymnasium as gym
@@ -214,11 +213,18 @@ def test_wrong_action_shape_raises():
     (dict(scene="no_such_scene"), "no_such_scene"),
 ])
 @pytest.mark.filterwarnings("ignore:.*render_mode")
-def test_bad_kwargs_fail_fast_naming_the_value(kwargs, match):
-    t0 = time.perf_counter()
+def test_bad_kwargs_fail_fast_naming_the_value(kwargs, match, monkeypatch):
+    """Before any model is built: a tank's constructor would fail the test with another error."""
+    from wavegym.models.linear import LinearTank
+    from wavegym.sph.tank import SPHTank
+
+    def built(*a, **k):
+        raise AssertionError("a model was built before the bad argument was refused")
+
+    monkeypatch.setattr(SPHTank, "__init__", built)
+    monkeypatch.setattr(LinearTank, "__init__", built)
     with pytest.raises((ValueError, SceneError), match=match):
         make(**kwargs)
-    assert time.perf_counter() - t0 < 2.0
 
 
 def test_bad_reset_options_raise():

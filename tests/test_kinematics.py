@@ -1,7 +1,6 @@
 """Depth-resolved linear kinematics of the linear tier: against Airy and Stokes theory, the FFT
 evaluation, the tank's probes, continuity; causality, the surface rules, the cost."""
 import math
-import time
 
 import numpy as np
 import pytest
@@ -348,13 +347,10 @@ def test_update_cost_for_a_relaxation_zone():
     m = RegularMotion(T, 0.02)
     kin.follow(m, 100.0)
     pts = np.random.default_rng(0).uniform([22.0, 0.0], [22.0 + L, 0.4], (2000, 2))
-    t0 = time.perf_counter()
     for _ in range(50):
         kin.follow(m, kin.time + kin.dt)
-    push = (time.perf_counter() - t0) / 50
-    t0 = time.perf_counter()
-    for _ in range(20):
-        kin.at(pts[:, 0], pts[:, 1])
-    query = (time.perf_counter() - t0) / 20
+    s = kin.at(pts[:, 0], pts[:, 1])
+    u, w = s.u, s.w
+    # 17 stations x 21 levels of filters (the cost: benchmarks/kinematics_accuracy.py cost, ~1 ms each)
     assert kin.filter_info["nodes"] == 17 * 21
-    assert push < 0.05 and query < 0.05  # measured ~1 ms each on a shared 2-core machine
+    assert u.shape == w.shape == (2000,) and np.all(np.isfinite(u)) and np.all(np.isfinite(w))

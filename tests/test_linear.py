@@ -1,6 +1,5 @@
 """The linear tier: Biesel steady state, transients at the group velocity, FIR == FFT, cost."""
 import math
-import time
 
 import numpy as np
 import pytest
@@ -193,17 +192,18 @@ def test_probe_near_the_piston_warns_about_evanescent_modes():
         LinearTank([Probe("a", "elevation", 0.5)], 1.0)
 
 
-def test_env_step_costs_well_under_a_millisecond():
+def test_env_steps_sample_every_output_interval_once():
+    """Command + advance per 0.1 s interval, as the env drives it: five samples per interval, none
+    twice, at the output times (the cost is benchmarks/linear_step.py's: ~0.2 ms per interval)."""
     c = ControlledMotion(vmax=0.5, amax=2.0)
     probes = [Probe("g1", "elevation", 10.0), Probe("g2", "elevation", X), Probe("p", "pressure", X, 0.0)]
     tank = LinearTank(probes, 1.1, output_dt=0.02, motion=c)
     n = 300
-    t0 = time.perf_counter()
     for k in range(n):
         c.command(0.03 * math.sin(0.2 * k), 0.1 * k, 0.1 * (k + 1))
         tank.advance(0.1 * (k + 1))
-    per_step = (time.perf_counter() - t0) / n
-    assert per_step < 1e-3  # measured ~0.1-0.2 ms for command + advance
+    t, v = tank.samples()
+    assert t.size == 5 * n + 1 and np.allclose(np.diff(t), 0.02) and np.all(np.isfinite(v))
 
 
 def test_max_period_removes_a_slow_piston_drift_only():

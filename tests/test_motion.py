@@ -1,6 +1,5 @@
 """Piston motion sources: regular with ramp, spectrum, records replayed, controller-driven."""
 import math
-import time
 
 import numpy as np
 import pytest
@@ -248,11 +247,16 @@ def test_controlled_validation(kwargs, name):
         ControlledMotion(**kwargs)
 
 
-def test_controlled_command_is_cheap():
+def test_controlled_commands_keep_the_piston_within_its_limits():
+    """500 commands of a swinging target (the cost is benchmarks/linear_step.py's: ~0.05-0.1 ms each):
+    the piston's speed and acceleration never exceed the limits, its position is continuous."""
     c = ControlledMotion(0.5, 2.0, dt_fine=0.002)
     n = 500
-    t0 = time.perf_counter()
     for k in range(n):
         c.command(0.05 * math.sin(0.3 * k), 0.1 * k, 0.1 * (k + 1))
-    per_step = (time.perf_counter() - t0) / n
-    assert per_step < 5e-4  # 50 sub-steps each; measured ~30 us
+    t = np.linspace(0.0, 0.1 * n, 20 * n + 1)
+    v = np.array([c.velocity(s) for s in t])
+    x = np.array([c.position(s) for s in t])
+    assert np.max(np.abs(v)) <= 0.5 + 1e-9
+    assert np.max(np.abs(np.diff(v))) / (t[1] - t[0]) <= 2.0 * (1 + 1e-6)
+    assert np.max(np.abs(np.diff(x))) <= 0.5 * (t[1] - t[0]) + 1e-12

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -107,10 +106,15 @@ def _bad_record(tmp_path):
 
 def test_bad_record_fails_before_simulation_naming_file_and_line(tmp_path):
     path = _bad_record(tmp_path)
-    t0 = time.perf_counter()
-    with pytest.raises(SceneError, match=r"bad.txt, line 5, column 1 \('position_m'\): non-numeric value 'abc'"):
-        gym.make("WaveTank-v0", scene="tiny", model="sph", replay=str(path))
-    assert time.perf_counter() - t0 < 2.0  # no particles built, nothing settled
+    from wavegym.sph.tank import SPHTank
+
+    def built(*a, **k):
+        raise AssertionError("particles were built before the bad record was refused")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(SPHTank, "__init__", built)
+        with pytest.raises(SceneError, match=r"bad.txt, line 5, column 1 \('position_m'\): non-numeric value 'abc'"):
+            gym.make("WaveTank-v0", scene="tiny", model="sph", replay=str(path))
     env = gym.make("WaveTank-v0", scene="tiny", model="linear")
     with pytest.raises(SceneError, match="bad.txt, line 5"):
         env.reset(options={"replay": str(path)})
