@@ -23,7 +23,7 @@ from numba import prange
 from ..fingerprint import source_fingerprint
 from . import stages, stepping
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Step
+from .state import Rates, Step
 from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -45,6 +45,11 @@ time_step = nb.njit(inline="always")(stepping.time_step)
 
 #: particles per prange iteration (the contiguous chunks are shared out among the threads)
 CHUNK = 256
+#: below this many items a streaming pass (state update, limits, reorder, equation of state)
+#: runs on the calling thread: it costs a few ns per particle, while waking the sleeping
+#: OpenMP threads for a parallel region costs ~50-80 us (OMP_WAIT_POLICY=PASSIVE); a step
+#: has about ten such passes.  The pair loop, ~200 ns per particle, always runs in parallel.
+SERIAL_BELOW = 65536
 #: the most blocks of columns the pair loop's particles are split into (two alternating sets)
 MAX_BLOCKS = 64
 
@@ -85,7 +90,12 @@ def counting_sort(cid, ncell, cell_start, cursor, perm):
 @pjit
 def gather(src, perm, dst):
     """dst[k] = src[perm[k]]; Numba compiles one version per dtype (float64, int64, int8)."""
-    for k in prange(perm.shape[0]):
+    n = perm.shape[0]
+    if n < SERIAL_BELOW:
+        for k in range(n):
+            dst[k] = src[perm[k]]
+        return
+    for k in prange(n):
         dst[k] = src[perm[k]]
 
 
@@ -100,6 +110,9 @@ def n_chunks(n):
 @pjit
 def equation_of_state(P, C):
     n = P.x.shape[0]
+    if n < SERIAL_BELOW:
+        equation_of_state_over(0, n, 1, P, C)
+        return
     for c in prange(n_chunks(n)):
         equation_of_state_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C)
 
@@ -136,26 +149,65 @@ def column_blocks(cell_start, ncx, ncz, reach, blocks):
     return nb
 
 
+@jit
+def _clear_odd(lo, hi, R2):
+    for i in range(lo, hi):
+        R2.ax[i] = 0.0
+        R2.az[i] = 0.0
+        R2.drho[i] = 0.0
+        R2.visc_max[i] = 0.0
+
+
+@jit
+def _add_odd(lo, hi, R, R2):
+    for i in range(lo, hi):
+        R.ax[i] += R2.ax[i]
+        R.az[i] += R2.az[i]
+        R.drho[i] += R2.drho[i]
+        R.visc_max[i] = max(R.visc_max[i], R2.visc_max[i])
+
+
 @pjit
-def interact(P, G, C, R, cell, blocks, nb):
-    """One force evaluation, each pair once (stages.rates_symmetric): the equation of
-    state and the cleared sums in one pass, then the even blocks of columns in
-    parallel, then the odd ones."""
+def interact(P, G, C, R, R2, cell, blocks, nb):
+    """One force evaluation, each pair once (stages.rates_symmetric), in one parallel
+    region: the even blocks of columns add to R, the odd ones to R2, so two blocks
+    that write to the same particles (a block writes to the ``reach`` columns right
+    of it) never write to the same array; R2 is then added to R.  Each parallel
+    region wakes the sleeping threads (~50-80 us), which at the env's 2-20 k
+    particles costs as much as the pairs of a block."""
     n = P.x.shape[0]
-    for c in prange(n_chunks(n)):
-        equation_of_state_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C)
-        clear_rates_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C, R)
+    if n < SERIAL_BELOW:
+        equation_of_state_over(0, n, 1, P, C)
+        clear_rates_over(0, n, 1, P, C, R)
+        _clear_odd(0, n, R2)
+    else:
+        for c in prange(n_chunks(n)):
+            lo = c * CHUNK
+            hi = min(n, (c + 1) * CHUNK)
+            equation_of_state_over(lo, hi, 1, P, C)
+            clear_rates_over(lo, hi, 1, P, C, R)
+            _clear_odd(lo, hi, R2)
     ncz = G.ncz
-    for parity in range(2):
-        for k in prange((nb - parity + 1) // 2):
-            j = 2 * k + parity
-            rates_symmetric_over(G.cell_start[blocks[j] * ncz], G.cell_start[blocks[j + 1] * ncz], 1, P, G, C, R,
-                                 cell)
+    for j in prange(nb):
+        lo = G.cell_start[blocks[j] * ncz]
+        hi = G.cell_start[blocks[j + 1] * ncz]
+        if j % 2 == 0:
+            rates_symmetric_over(lo, hi, 1, P, G, C, R, cell)
+        else:
+            rates_symmetric_over(lo, hi, 1, P, G, C, R2, cell)
+    if n < SERIAL_BELOW:
+        _add_odd(0, n, R, R2)
+    else:
+        for c in prange(n_chunks(n)):
+            _add_odd(c * CHUNK, min(n, (c + 1) * CHUNK), R, R2)
 
 
 @pjit
 def predictor(P, R, S0, C, S):
     n = P.x.shape[0]
+    if n < SERIAL_BELOW:
+        predictor_over(0, n, 1, P, R, S0, C, S)
+        return
     for c in prange(n_chunks(n)):
         predictor_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, S0, C, S)
 
@@ -163,6 +215,9 @@ def predictor(P, R, S0, C, S):
 @pjit
 def corrector(P, R, S0, C, S):
     n = P.x.shape[0]
+    if n < SERIAL_BELOW:
+        corrector_over(0, n, 1, P, R, S0, C, S)
+        return
     for c in prange(n_chunks(n)):
         corrector_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, S0, C, S)
 
@@ -170,6 +225,9 @@ def corrector(P, R, S0, C, S):
 @pjit
 def verlet_kick_drift(P, R, C, S):
     n = P.x.shape[0]
+    if n < SERIAL_BELOW:
+        verlet_kick_drift_over(0, n, 1, P, R, C, S)
+        return
     for c in prange(n_chunks(n)):
         verlet_kick_drift_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C, S)
 
@@ -177,6 +235,9 @@ def verlet_kick_drift(P, R, C, S):
 @pjit
 def verlet_kick(P, R, C, S):
     n = P.x.shape[0]
+    if n < SERIAL_BELOW:
+        verlet_kick_over(0, n, 1, P, R, C, S)
+        return
     for c in prange(n_chunks(n)):
         verlet_kick_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C, S)
 
@@ -184,6 +245,9 @@ def verlet_kick(P, R, C, S):
 @pjit
 def relax(P, pid, Z):
     n = P.x.shape[0]
+    if n < SERIAL_BELOW:
+        relax_over(0, n, 1, P, pid, Z)
+        return
     for c in prange(n_chunks(n)):
         relax_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, Z)
 
@@ -191,6 +255,9 @@ def relax(P, pid, Z):
 @pjit
 def fluid_fraction_column(xp, dz, P, G, C, frac):
     n = frac.shape[0]
+    if n < SERIAL_BELOW:
+        fluid_fraction_over(0, n, 1, xp, dz, P, G, C, frac)
+        return
     for c in prange(n_chunks(n)):
         fluid_fraction_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, xp, dz, P, G, C, frac)
 
@@ -207,6 +274,14 @@ def pressure_at(xp, zp, P, G, C, out):
 def step_limits(P, R, C, out):
     """out[c] = (max |a|^2, max mu, max |rho/rho0 - 1| over fluid, NaN count) of chunk c."""
     n = P.x.shape[0]
+    if n < SERIAL_BELOW:  # chunk by chunk on this thread: the same maxima
+        for c in range(n_chunks(n)):
+            amax, vmax, dmax, bad = limits_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C)
+            out[c, 0] = amax
+            out[c, 1] = vmax
+            out[c, 2] = dmax
+            out[c, 3] = bad
+        return
     for c in prange(n_chunks(n)):
         amax, vmax, dmax, bad = limits_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C)
         out[c, 0] = amax
@@ -228,6 +303,8 @@ class CpuArrays(NamedTuple):
 
     P: object
     R: object
+    #: the odd blocks' sums (interact)
+    R2: object
     S0: object
     G: object
     C: object
@@ -260,15 +337,9 @@ def sort_all(W):
     return 0
 
 
-@pjit
-def reorder(x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch, kscratch, cell):
-    """The state in sorted order, in place, in two parallel passes rather than one per
-    array (each pass wakes the threads): gathered into the start-of-step arrays
-    (free between steps) and the scratch, then copied back; cell[k] = cid[perm[k]].
-    Plain arrays, not named tuples: a write through a named tuple in a prange body
-    is lost (numba/numba#7135)."""
-    n = perm.shape[0]
-    for k in prange(n):
+@jit
+def _gather_sorted(lo, hi, x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch, kscratch, cell):
+    for k in range(lo, hi):
         j = perm[k]
         x0[k] = x[j]
         z0[k] = z[j]
@@ -278,7 +349,11 @@ def reorder(x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch,
         iscratch[k] = pid[j]
         kscratch[k] = kind[j]
         cell[k] = cid[j]
-    for k in prange(n):
+
+
+@jit
+def _copy_back(lo, hi, x, z, u, w, rho, kind, pid, x0, z0, u0, w0, r0, iscratch, kscratch):
+    for k in range(lo, hi):
         x[k] = x0[k]
         z[k] = z0[k]
         u[k] = u0[k]
@@ -288,10 +363,30 @@ def reorder(x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch,
         kind[k] = kscratch[k]
 
 
+@pjit
+def reorder(x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch, kscratch, cell):
+    """The state in sorted order, in place, in two passes rather than one per array
+    (each parallel pass wakes the threads): gathered into the start-of-step arrays
+    (free between steps) and the scratch, then copied back; cell[k] = cid[perm[k]].
+    Plain arrays, not named tuples: a write through a named tuple in a prange body
+    is lost (numba/numba#7135)."""
+    n = perm.shape[0]
+    if n < SERIAL_BELOW:
+        _gather_sorted(0, n, x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch, kscratch, cell)
+        _copy_back(0, n, x, z, u, w, rho, kind, pid, x0, z0, u0, w0, r0, iscratch, kscratch)
+        return
+    for c in prange(n_chunks(n)):
+        _gather_sorted(c * CHUNK, min(n, (c + 1) * CHUNK), x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0,
+                       r0, iscratch, kscratch, cell)
+    for c in prange(n_chunks(n)):
+        _copy_back(c * CHUNK, min(n, (c + 1) * CHUNK), x, z, u, w, rho, kind, pid, x0, z0, u0, w0, r0, iscratch,
+                   kscratch)
+
+
 @jit
 def evaluate(W):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
-    interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0])
+    interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0])
     lim = W.limits
     step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
@@ -345,12 +440,12 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             u1 = 0.0
         if L.symplectic:
             predictor(W.P, W.R, W.S0, W.C, Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
+            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
             evals += 1
             corrector(W.P, W.R, W.S0, W.C, Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
         else:
             verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
+            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
@@ -377,7 +472,7 @@ def _stale_with_imports(*kernels) -> None:
 
 
 _stale_with_imports(cell_ids, counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    interact, predictor, corrector, sort_all, reorder, evaluate, after_step, run_steps,
+                    interact, _clear_odd, _add_odd, predictor, corrector, sort_all, reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps,
                     verlet_kick_drift, verlet_kick, fluid_fraction_column, pressure_at, step_limits, leaked_count,
                     relax)
 
@@ -404,6 +499,7 @@ class CpuSolver(Solver):
         self._iscratch = np.empty(n, np.int64)
         self._kscratch = np.empty(n, np.int8)
         self._limits = np.zeros((max(1, n_chunks(n)), 4))
+        self._odd = Rates(*(np.zeros(n, self.rate_dtype) for _ in range(4)))
 
     def _place(self, host: np.ndarray, dtype) -> np.ndarray:
         return np.array(host, dtype=dtype)
@@ -433,10 +529,10 @@ class CpuSolver(Solver):
         return 0
 
     def interact(self) -> None:
-        interact(self.state(), self.grid(), self.constants, self.rates(), self.cell, self._blocks, self._nblocks[0])
+        interact(self.state(), self.grid(), self.constants, self.rates(), self._odd, self.cell, self._blocks, self._nblocks[0])
 
     def arrays(self) -> CpuArrays:
-        return CpuArrays(self.state(), self.rates(), self.start(), self.grid(), self.constants, self.pid, self.cid,
+        return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid, self.cid,
                          self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
                          self._blocks, self._nblocks, self._limits)
 
@@ -459,5 +555,5 @@ class CpuSolver(Solver):
 
     def _scratch(self) -> list:
         return [self.cid, self.cell, self._blocks, self._nblocks, self.perm, self.cell_start, self._cursor,
-                self._iscratch, self._kscratch, self._limits]
+                self._iscratch, self._kscratch, self._limits, *self._odd]
 
