@@ -4,7 +4,10 @@ Every per-particle loop is compiled (``parallel=True``), and so is the time-step
 loop around them (:func:`run_steps`: many steps per call from Python, by the
 rules of :mod:`~wavegym.sph.stepping`).  What is the CPU's own: the loops, a
 serial counting sort, a chunked reduction and a pair loop that visits each pair
-once (:func:`interact`).
+once (:func:`interact`).  At the env's sizes a parallel region costs as much as
+the work it shares out (the threads sleep between regions and waking them takes
+~50-80 us): the streaming passes run on the calling thread below
+:data:`SERIAL_BELOW` particles and a force evaluation is one parallel region.
 
 Neighbour search: a uniform grid of square cells (side h, a reach of two cells
 covers the kernel support 2h).  Particles are counting-sorted by cell id
@@ -472,9 +475,9 @@ def _stale_with_imports(*kernels) -> None:
 
 
 _stale_with_imports(cell_ids, counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    interact, _clear_odd, _add_odd, predictor, corrector, sort_all, reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps,
-                    verlet_kick_drift, verlet_kick, fluid_fraction_column, pressure_at, step_limits, leaked_count,
-                    relax)
+                    interact, _clear_odd, _add_odd, predictor, corrector, sort_all, reorder, _gather_sorted,
+                    _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
+                    fluid_fraction_column, pressure_at, step_limits, leaked_count, relax)
 
 
 # --------------------------------------------------------------------------
@@ -529,11 +532,12 @@ class CpuSolver(Solver):
         return 0
 
     def interact(self) -> None:
-        interact(self.state(), self.grid(), self.constants, self.rates(), self._odd, self.cell, self._blocks, self._nblocks[0])
+        interact(self.state(), self.grid(), self.constants, self.rates(), self._odd, self.cell, self._blocks,
+                 self._nblocks[0])
 
     def arrays(self) -> CpuArrays:
-        return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid, self.cid,
-                         self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
+        return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
+                         self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
                          self._blocks, self._nblocks, self._limits)
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
