@@ -84,6 +84,28 @@ def test_the_settle_is_the_same_in_the_compiled_and_the_python_loop():
         assert np.array_equal(v, _state(b)[k]), k
 
 
+def test_the_settle_in_many_calls_is_the_settle_in_one(monkeypatch):
+    """The settle runs in calls of SETTLE_CALL_PARTICLE_STEPS (so its progress line moves):
+    cut into calls of a few steps it takes the same steps to the same state."""
+    from wavegym.sph import tank as tank_module
+
+    cfg = _config(settle_time=0.05, settle_free_fraction=0.4)
+    runs = []
+    for particle_steps in (10 ** 12, 7 * 700):  # one call per phase; ~7 steps per call
+        monkeypatch.setattr(tank_module, "SETTLE_CALL_PARTICLE_STEPS", particle_steps)
+        t = SPHTank(cfg, cache_dir=False)
+        calls = []
+        run = t._run
+        t._run = lambda *a, **kw: (calls.append(1), run(*a, **kw))[1]
+        t.settle()
+        runs.append((t.settle_steps, len(calls), _state(t)))
+    (steps1, calls1, s1), (steps2, calls2, s2) = runs
+    assert steps1 == steps2 > 10
+    assert calls1 == len(cfg.settle_phases()) and calls2 > 3 * calls1
+    for k in s1:
+        assert np.array_equal(s1[k], s2[k]), k
+
+
 def test_env_piston_from_its_knots_is_the_motion_to_the_last_bit():
     m = _env_motion()
     T = stepping.PistonTable(*m.quadratic_segments(), stepping.QUADRATIC)

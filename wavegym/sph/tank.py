@@ -45,6 +45,10 @@ BED_SENSOR_STANDOFF_DP = 2.0
 #: neighbour cells of side h, searched two cells either way: ~25 h^2 of
 #: candidates per particle where cells of side 2h (reach 1) test 36 h^2
 CELL_REACH = 2
+#: particle-steps per compiled call of a settle (about half a second at 2 M particle-steps/s):
+#: the compiled loop holds the interpreter, so the settle's progress line can only move
+#: between calls; a run cut by max_steps takes the same steps as one call to the same end
+SETTLE_CALL_PARTICLE_STEPS = 1_000_000
 
 #: the module whose imports hold every source a settled state depends on
 SOURCE_ENTRY = __name__
@@ -237,7 +241,9 @@ class SPHTank(WaveModel):
                 if k == len(phases) - 1:
                     self._set_sound_speed(cfg.c0)
                 t_end += duration
-                self._run(t_end, moving=False, relax=beta)
+                chunk = max(1, SETTLE_CALL_PARTICLE_STEPS // self.n_particles)
+                while self._t < t_end - 1e-12:
+                    self._run(t_end, moving=False, relax=beta, max_steps=chunk)
         finally:
             self.motion = motion
             self._set_sound_speed(cfg.c0)
