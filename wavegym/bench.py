@@ -211,6 +211,12 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
     }
 
 
+def _head(r: dict) -> str:
+    """A result line's start: case, backend, where it ran, particles."""
+    where = f"device={r['device']}" if r["backend"] == "cuda" else f"threads={r['threads']}"
+    return f"{r['case']:32s} {r['backend']:4s} {where} N={r['particles']:7d}"
+
+
 def _device_name(backend):
     if backend != "cuda":
         return "cpu"
@@ -286,9 +292,7 @@ def run(args: argparse.Namespace) -> int:
         r = run_case(name, fields, moving, args.steps, args.repeat, backend=args.backend, warmup_steps=warmup)
         results.append(r)
         if not args.json:
-            where = f"device={r['device']}" if args.backend == "cuda" else f"threads={r['threads']}"
-            print(f"{r['case']:32s} {r['backend']:4s} {where} N={r['particles']:7d} "
-                  f"{r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s (median of {r['repeat']}, "
+            print(f"{_head(r)} {r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s (median of {r['repeat']}, "
                   f"min {r['particle_steps_per_s_min'] / 1e6:.2f}, max {r['particle_steps_per_s_max'] / 1e6:.2f}) "
                   f"{r['bytes_per_particle']:.0f} B/particle", flush=True)
     if which in ("all", "env"):
@@ -296,9 +300,7 @@ def run(args: argparse.Namespace) -> int:
             r = run_env_case(scene, getattr(args, "intervals", 5), args.repeat, backend=args.backend)
             results.append(r)
             if not args.json:
-                where = f"device={r['device']}" if args.backend == "cuda" else f"threads={r['threads']}"
-                print(f"{r['case']:32s} {r['backend']:4s} {where} N={r['particles']:7d} "
-                      f"{r['seconds_per_interval']:.3f} s per {r['control_interval']:g} s interval "
+                print(f"{_head(r)} {r['seconds_per_interval']:.3f} s per {r['control_interval']:g} s interval "
                       f"({r['solver_steps_per_interval']:.0f} steps, {r['particle_steps_per_s'] / 1e6:.2f} M "
                       f"particle-steps/s, {100 * r['outside_solver_fraction']:.1f} % outside the solver loop; "
                       f"median of {r['repeat']}); first reset {r['first_reset_settle_s']:.1f} s settling "
