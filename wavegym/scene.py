@@ -91,6 +91,7 @@ dp = 0.02
 coefsound = 14.0
 alpha = 0.0
 laminar_nu = 1e-6
+coefh = 1.35
 """
 
 
