@@ -383,3 +383,26 @@ def test_tier_map_rows_agree_with_the_planner_and_theory(linear_steady, tmp_path
         assert abs(s[k]) < 0.5, s
     assert 8.0 < s["mean_signed_error_pct"] < 12.0
     assert main(["validate", "tier-map", "--out", str(tmp_path), "--figure", str(tmp_path / "m.png")]) == 2  # no cache
+
+
+def test_decay_chart_reads_every_fitted_record_and_refuses_a_missing_folder(tmp_path, capsys):
+    """`wavegym validate decay --report --figure`: one point per record that fitted a decay (a
+    scene record, one gauge, has none), labelled by case and numerics; a bad --include is named
+    before anything runs."""
+    from wavegym.validation import charts as C
+
+    out = tmp_path / "decay"
+    out.mkdir()
+    for name, hdp, dec, tag in (("a", 3.9, 4.51, "alpha0"), ("b", 3.9, 3.06, "alpha0-coefh1.5"),
+                                ("c", 1.3, None, "defaults")):
+        (out / f"{name}.json").write_text(json.dumps({"result": {
+            "case": "training", "H_over_dp": hdp, "decay_per_wavelength_pct": dec, "numerics_tag": tag}}))
+    pts = C.decay_resolution_points(out)
+    assert sorted((p["decay"], p["label"]) for p in pts) == [(3.06, "training: alpha0-coefh1.5"),
+                                                           (4.51, "training: alpha0")]
+    assert C.decay_resolution_points(out, "mine")[0]["label"] == "mine"
+    fig = C.decay_against_resolution(tmp_path / "d.png", pts)
+    assert fig.stat().st_size > 1000
+    assert main(["validate", "decay", "--report", "--out", str(out), "--figure", str(tmp_path / "e.png"),
+                 "--include", str(tmp_path / "nowhere")]) == 2
+    assert "--include" in capsys.readouterr().err and not (tmp_path / "e.png").exists()

@@ -100,3 +100,52 @@ def throughput_chart(path, rows: Sequence[dict]) -> Path:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     return save_figure(fig, path, dpi=120)
+
+
+def decay_resolution_points(folder, label: str = "") -> list[dict]:
+    """(H/dp, decay %/L, label) of every record in a folder that fitted a decay: the decay
+    benchmark's JSON records, or a convergence study's cache (``<folder>/cache``), labelled
+    ``label`` or by their case and numerics."""
+    from . import convergence, decay
+
+    folder = Path(folder)
+    points = []
+    for r in decay.load_results(folder):
+        if r.get("decay_per_wavelength_pct") is None:
+            continue
+        points.append({"H_over_dp": r["H_over_dp"], "decay": r["decay_per_wavelength_pct"],
+                       "label": label or f"{r['case']}: {r.get('numerics_tag') or 'defaults'}"})
+    if (folder / "cache").is_dir():
+        for r in convergence.decay_table(folder):
+            if r.get("decay_per_wavelength_pct") is None:
+                continue
+            points.append({"H_over_dp": r["H_over_dp"], "decay": r["decay_per_wavelength_pct"],
+                           "label": label or f"{r['scene']} (convergence)"})
+    return points
+
+
+def decay_against_resolution(path, points: Sequence[dict]) -> Path:
+    """Decay per wavelength against particles per wave height, one series per label (marker by
+    its case), with the numerics issue's targets (2 %/L at H/dp 4, 1 %/L at H/dp 8)."""
+    from ..outputs import _pyplot, save_figure
+
+    plt = _pyplot()
+    series: dict = {}
+    for p in points:
+        series.setdefault(p["label"], []).append(p)
+    markers = {"training": "o", "kobe": "s", "kobe_a50": "^"}
+    colours = plt.get_cmap("tab20").colors
+    fig, ax = plt.subplots(figsize=(11.0, 5.0))
+    for k, (label, ps) in enumerate(sorted(series.items())):
+        ps = sorted(ps, key=lambda p: p["H_over_dp"])
+        marker = markers.get(label.partition(":")[0], "D")
+        ax.plot([p["H_over_dp"] for p in ps], [p["decay"] for p in ps], marker + ("-" if len(ps) > 1 else ""),
+                label=label, ms=6, lw=1, color=colours[k % len(colours)])
+    ax.plot([4.0, 8.0], [2.0, 1.0], "k*", ms=12, label="target: 2 %/L at H/dp 4, 1 %/L at H/dp 8")
+    ax.set_xlabel("particles per wave height H/dp")
+    ax.set_ylabel("height lost per wavelength (%)")
+    ax.set_title("SPH wave decay against resolution, per numerics")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    return save_figure(fig, path, dpi=110)

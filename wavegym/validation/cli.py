@@ -140,6 +140,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                                                                             f"{DEFAULT_OUT / 'decay'})")
     dc.add_argument("--record", action="store_true", help="also keep the probe record (npz)")
     dc.add_argument("--report", action="store_true", help="only rebuild <out>/decay.md from the JSON there")
+    dc.add_argument("--figure", type=Path, default=None,
+                    help="PNG of the decay per wavelength against H/dp of every record in --out (and --include)")
+    dc.add_argument("--include", action="append", default=[], metavar="DIR[=LABEL]",
+                    help="more records for --figure: a decay folder, or a convergence study's --out (repeatable)")
 
     wn = sub.add_parser("window", help="the coupled window's incident wave against the linear tier, its reflection",
                         description="A Kobe scene with the coupled tier and gauges 0.5-1.4 L past the window's "
@@ -350,8 +354,12 @@ def _decay(args) -> int:
     from ..errors import SceneError
     from . import decay as D
 
+    for spec in args.include:  # before any run
+        if not Path(spec.partition("=")[0]).is_dir():
+            raise SceneError(f"--include: {spec.partition('=')[0]!r} is not a folder")
     if args.report:
         print(D.write_report(args.out).read_text(encoding="utf-8"))
+        _decay_figure(args)
         return 0
     if args.wavelengths < 2:
         raise SceneError(f"--wavelengths: need at least 2 gauges for a fit, got {args.wavelengths}")
@@ -369,7 +377,20 @@ def _decay(args) -> int:
                          keep_record=args.record)
     print(D.markdown([r]))
     print(f"table: {D.write_report(args.out)}")
+    _decay_figure(args)
     return 0
+
+
+def _decay_figure(args) -> None:
+    if args.figure is None:
+        return
+    from . import charts as C
+
+    points = C.decay_resolution_points(args.out)
+    for spec in args.include:
+        folder, _, label = spec.partition("=")
+        points += C.decay_resolution_points(folder, label)
+    print(f"figure: {C.decay_against_resolution(args.figure, points)}")
 
 
 def _window(args) -> int:
