@@ -278,6 +278,9 @@ def test_travel_loss_reproduces_the_measured_kobe_decay_and_the_viscous_damping(
     assert 1 - wave.viscous == pytest.approx(0.026, abs=0.002)
     # unmeasured numerics: the default's decay, and it says so
     assert planmod.travel_loss(0.04, 24.6, coefh=1.7, diffusion="fourtakas", **kobe).basis is None
+    # the coefh screen on the training wave (docs/notes/training-numerics.md) is labelled as such
+    assert "training wave" in planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.5, diffusion="fourtakas",
+                                                  alpha=0.0, coefsound=14.0).basis
     # a second wavelength, not in the fit: T = 1.95 s (L = 3.6 m) at dp 40 mm, 0.760 measured
     t195 = planmod.travel_loss(0.04, 24.6, T=1.95, h=0.4, coefh=1.2, diffusion="fourtakas", alpha=1e-4, coefsound=20.0)
     assert t195.ratio == pytest.approx(0.76, abs=0.03)
@@ -308,19 +311,16 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
 
 
 def test_default_scene_expected_height_against_its_measured_run():
-    """The default scene (dp 20 mm, coefh 1.35, no artificial viscosity, laminar nu 1e-6, coefsound
-    14, gauge at 2 L): the decay benchmark's training case measured 0.89 of the linear tier's height
-    at 2 L (4.8 % per wavelength, 1.4 % near the piston; at coefh 1.2 0.86, 4.5 % and 4.1 %;
-    docs/notes/training-numerics.md).  The planner's model, the Kobe fit scaled by those two
-    measurements, expects 0.88 (0.85 at coefh 1.2): all of it numerical, none viscous.  With alpha
-    0.01 it expected 0.71 (measured 0.77), most of the loss the viscosity's."""
+    """The default scene (dp 20 mm, no artificial viscosity, laminar nu 1e-6, coefsound 14, gauge
+    at 2 L): the decay benchmark's training case measured 0.86 of the linear tier's height at 2 L
+    (4.5 % per wavelength, 4.1 % near the piston; docs/notes/training-numerics.md).  The planner's
+    model, fitted on the Kobe case, expects 0.85: all of it numerical, none viscous.  With the
+    former alpha 0.01 it expected 0.71 (measured 0.77), most of the loss the viscosity's."""
     p = plan(load_scene("default"))
     scene = load_scene("default")
     assert (scene.numerics.alpha, scene.numerics.laminar_nu, scene.numerics.coefsound) == (0.0, 1e-6, 14.0)
-    assert scene.numerics.coefh == 1.35
-    loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.35, diffusion="fourtakas", alpha=0.0, coefsound=14.0)
-    assert 0.85 < loss.ratio <= 0.92 and loss.viscous == 1.0
-    assert "training wave" in loss.basis
+    loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.0, coefsound=14.0)
+    assert 0.80 < loss.ratio <= 0.90 and loss.viscous == 1.0
     assert f"expected SPH height at 2.75 m: {loss.ratio:.0%}" in " ".join(p.reasons)
     assert not any("artificial viscosity alone" in w for w in p.warnings)
     old = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.01, coefsound=20.0)

@@ -91,7 +91,6 @@ dp = 0.02
 coefsound = 14.0
 alpha = 0.0
 laminar_nu = 1e-6
-coefh = 1.35
 """
 
 
