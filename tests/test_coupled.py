@@ -415,6 +415,52 @@ def test_relaxation_stage_follows_the_particle_ids():
     assert c[zone].max() > 0.03 and c[zone].min() < 1e-4  # full weight at the piston, none at the edge
 
 
+def test_zone_at_full_weight_tracks_the_linear_wave():
+    """The planner's relaxation rate r near the piston: a particle velocity relaxed toward u_t = cos(omega t)
+    (targets refreshed every step, no other force) follows it with gain r beta / sqrt((r beta)^2 + omega^2)
+    and lag atan(omega / (r beta)) / (2 pi) T.  At 0.1 of the zone from the piston (beta = 0.58) the planner's
+    r = 32 omega keeps the gain within 0.5 % and the lag under 0.01 T (0.9986, 0.009 T); r = 4 omega gives
+    0.918 and 0.065 T, and left the Kobe windows' first harmonic 3-4 % low at the zone's end
+    (docs/notes/coupled-inflow.md)."""
+    from wavegym.sph.config import SPHConfig
+    from wavegym.sph.state import FLUID
+    from wavegym.sph.tank import SPHTank
+
+    win = plan(small_scene(), model="coupled", window=WINDOW).window
+    omega = 2 * math.pi / win.period
+    rate = win.relaxation_rate
+    cfg = SPHConfig(length=0.6, depth=0.1, dp=0.01, settle_time=0.0, relaxation_length=0.2, relaxation_rate=rate)
+    tank = SPHTank(cfg, cache_dir=False)
+    ids, x, z = tank.solver.zone_particles(0.2)
+    s0 = tank._snapshot()
+    s0["u"][:], s0["w"][:] = 0.0, 0.0
+    tank._restore(s0)
+    dt = win.period / 1000
+    n = 3000
+    u_pid = np.zeros((n, s0["x"].size))
+    for k in range(n):
+        t = (k + 1) * dt
+        tank.solver.set_targets(ids, np.full(ids.size, math.cos(omega * t)), np.zeros(ids.size))
+        tank.solver.relax(0.2, rate, dt)
+        snap = tank._snapshot()
+        u_pid[k, snap["pid"]] = snap["u"]
+    snap = tank._snapshot()
+    x_pid = np.zeros(snap["x"].size)
+    x_pid[snap["pid"]] = snap["x"]
+    kind = np.zeros(snap["x"].size, dtype=snap["kind"].dtype)
+    kind[snap["pid"]] = snap["kind"]
+    near = np.flatnonzero((kind == FLUID) & (np.abs(x_pid - 0.02) < 0.006))
+    assert near.size > 3
+    t = (np.arange(n) + 1) * dt
+    last = t > t[-1] - win.period + 1e-12
+    ph = np.exp(-1j * omega * t[last])
+    for j in near[:4]:
+        z1 = 2 * np.mean(u_pid[last, j] * ph)
+        beta = (math.exp(((0.2 - x_pid[j]) / 0.2) ** 3.5) - 1) / (math.e - 1)
+        assert abs(z1) == pytest.approx(rate * beta / math.hypot(rate * beta, omega), rel=2e-3)
+        assert abs(z1) > 0.995 and abs(np.angle(z1)) / (2 * math.pi) < 0.01, (abs(z1), np.angle(z1))
+
+
 def test_relaxation_stage_of_the_cuda_twin_is_the_cpus():
     """The stage in Numba's CUDA simulator against the CPU on the same state (a subprocess: the
     simulator must be switched on before numba.cuda is imported)."""

@@ -128,8 +128,10 @@ PROBE_CLEARANCE_WAVELENGTHS = 0.25
 SECOND_ORDER_RATIO = 0.05
 #: SPH starts when the linear elevation in the generation zone reaches this fraction of the amplitude H/2
 SPH_START_FRACTION = 0.01
-#: the generation zone's relaxation rate at full weight, per angular frequency of the wave
-RELAXATION_RATE_PER_OMEGA = 4.0
+#: the generation zone's relaxation rate at full weight, per angular frequency of the wave: the zone's
+#: strong part must hold the target within its period (4 omega left the Kobe windows' first harmonic
+#: 3-4 % low at the zone's end; 32 omega: 1-2 %, docs/notes/coupled-inflow.md)
+RELAXATION_RATE_PER_OMEGA = 32.0
 #: the zone's targets are refreshed this many times per period (evaluated half an interval ahead)
 RELAXATION_REFRESHES_PER_PERIOD = 200
 #: the inflow's kinematics samples per period (the cubic time interpolation keeps T/2 within 1e-4 at T/80)
