@@ -123,8 +123,8 @@ def regular():
 def test_window_reproduces_the_linear_regular_wave(regular):
     """Past the generation zone, over each gauge's steady window: first-harmonic amplitude within 5 % of
     the linear tier's on average over the gauges and within 7 % at each, phase within 5 % of a period, mean
-    level within 0.1 H (measured at H/dp = 1.75: amplitude 0.94-1.04 per gauge, 0.99 on average, phase
-    <= 0.022 T, mean level <= 0.03 H)."""
+    level within 0.1 H (measured at H/dp = 1.75: amplitude 0.96-1.04 per gauge, 1.00 on average, phase
+    <= 0.013 T, mean level <= 0.03 H)."""
     from wavegym.analysis import steady_amplitude
 
     p, model, ref, _, _ = regular
@@ -152,7 +152,7 @@ def test_window_reproduces_the_linear_regular_wave(regular):
 
 def test_window_reflects_little_and_keeps_its_water(regular):
     """Mansard-Funke on the four gauges: what comes back from the damping zone and the window's ends,
-    after the generation zone absorbed it, is under 7 % of the incident wave (measured 5.3 % at
+    after the generation zone absorbed it, is under 7 % of the incident wave (measured 5.0 % at
     H/dp = 1.75); the window's water volume sum(m/rho) moves by under 0.1 % (measured 6e-5) and no
     particle leaks."""
     from wavegym.analysis import reflection_analysis
@@ -171,7 +171,9 @@ def test_window_reflects_little_and_keeps_its_water(regular):
 def test_second_order_inflow_gives_the_stokes_second_harmonic(regular):
     """With the bound terms in the inflow (the planner's choice here: a2/a = 13.6 %), the gauges'
     second harmonic is within 30 % (complex) of Stokes' bound harmonic of the measured first one
-    (measured rms 0.20; a first-order inflow gives 0.35, test below)."""
+    (measured rms 0.30 at the zone's 32 omega, 0.20 at 4 omega: the stronger zone imposes more of the
+    target's free second harmonic of the uncorrected piston, which this reference lacks; a first-order
+    inflow gave 0.35 at 4 omega, test below)."""
     p, model, _, _, _ = regular
     assert p.window.second_order
     err = _stokes_error(model, p)
