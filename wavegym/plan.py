@@ -87,10 +87,13 @@ DECAY_MODELS = {
     (2.0, "fourtakas"): (0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, "measured at dp 40 mm only"),
     (1.2, "molteni"): (0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, "measured at dp 40 mm only"),
     # the training wave at dp 20 mm against coefh 1.2's 4.51 %/L and 4.1 % near the piston
-    # (docs/notes/training-numerics.md): coefh 1.35 4.79 %/L, 1.4 %; coefh 1.5 3.06 %/L, 4.1 %
+    # (docs/notes/training-numerics.md): coefh 1.35 4.79 %/L, 1.4 %
     (1.35, "fourtakas"): (0.0612 * 4.79 / 4.51, 0.75, 0.120 * 1.4 / 4.1, 1.24,
                           "measured on the training wave at dp 20 mm only"),
-    (1.5, "fourtakas"): (0.0612 * 3.06 / 4.51, 0.75, 0.120, 1.24, "measured on the training wave at dp 20 mm only"),
+    # coefh 1.5 at dp 20 mm, alpha 0 + laminar: the Kobe wave (T 1.15 s, A 33 mm) 2.30 against coefh 1.2's
+    # 5.48 %/L, the training wave 3.06 against 4.51
+    (1.5, "fourtakas"): (0.0612 * 2.30 / 5.48, 0.75, 0.120, 1.24,
+                         "measured on the Kobe and training waves at dp 20 mm only"),
 }
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05
