@@ -14,6 +14,8 @@ from typing import Any, Optional
 
 DIFFUSION_VARIANTS = ("molteni", "fourtakas", "none")
 SCHEMES = ("symplectic", "verlet")
+BOUNDARIES = ("dbc", "mdbc")
+BOUNDARY_SLIPS = ("no-slip", "free-slip")
 
 #: the fewest particles over the still-water depth the SPH tank accepts
 MIN_DEPTH_PER_DP = 10.0
@@ -132,6 +134,15 @@ FIELDS: tuple[Field, ...] = (
     # 1e-6 m^2/s costs a T = 1.15 s, h = 0.4 m wave 0.04 %, alpha = 0.01's nu = alpha h c0 / 8 ~ 9 %
     Field("laminar_nu", 0.0, "laminar kinematic viscosity (m^2/s) of the momentum equation (Lo & Shao), "
           "beside or instead of alpha; 0 switches it off", ge=0),
+    # mDBC (English et al. 2022): each boundary particle takes the density of a ghost node mirrored
+    # into the fluid, from the fluid's first-order corrected interpolation, which closes DBC's gap
+    # between the wall and the fluid (docs/notes/boundary-and-shifting.md has what it does to a wave)
+    Field("boundary", "dbc", "boundary condition of the walls, bed and piston: 'dbc' (dynamic: boundary "
+          "densities from continuity) or 'mdbc' (densities from ghost nodes mirrored into the fluid; CPU "
+          "backend)", choices=BOUNDARIES),
+    Field("boundary_slip", "no-slip", "what the fluid feels of the walls' velocity under mDBC: 'no-slip' "
+          "(the wall's own) or 'free-slip' (the ghost's velocity mirrored: no shear at the wall)",
+          choices=BOUNDARY_SLIPS),
 )
 
 BY_NAME: dict[str, Field] = {f.name: f for f in FIELDS}

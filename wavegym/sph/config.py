@@ -72,6 +72,8 @@ class SPHConfig:
     relaxation_rate: float = 0.0
     relaxation_refresh: float = 0.005
     laminar_nu: float = default("laminar_nu")
+    boundary: str = default("boundary")
+    boundary_slip: str = default("boundary_slip")
 
     def __post_init__(self):
         def need(cond, name, msg):
@@ -105,6 +107,8 @@ class SPHConfig:
             need(0.125 * self.h ** 2 / self.laminar_nu >= self.cfl * self.h / self.c0, "laminar_nu",
                  f"needs a time step below 0.125 h^2 / nu = {0.125 * self.h ** 2 / self.laminar_nu:.3g} s, shorter "
                  f"than cfl h / c0 = {self.cfl * self.h / self.c0:.3g} s; the solver's limits do not include it")
+        need(self.boundary_slip == "no-slip" or self.boundary == "mdbc", "boundary_slip",
+             "free-slip needs boundary = 'mdbc' (the dynamic boundary has no ghost velocity to mirror)")
         if self.fluid_length is not None:
             need(10 * self.dp <= self.fluid_length <= self.length, "fluid_length", "must be in [10 dp, length]")
         if self.wall_height is not None:

@@ -23,7 +23,7 @@ from numba import prange
 from ..fingerprint import source_fingerprint
 from . import stages, stepping
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Step
+from .state import Boundary, Step
 from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -38,6 +38,8 @@ _stage = dict(inline="never", error_model="numpy")
 (cell_of, equation_of_state_over, rates_over, clear_rates_over, rates_symmetric_over, limits_over, predictor_over,
  corrector_over, verlet_kick_drift_over, verlet_kick_over, fluid_fraction_over, pressure_at_point,
  leaked_over, relax_over) = stages.build(nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
+
+boundary_densities_over = stages.build_boundary(nb.njit(inline="always"), nb.njit(**_stage))
 
 # the loop's rules, exactly as the Python loop evaluates them (no fastmath)
 piston_at = nb.njit(inline="always")(stepping.piston_at)
@@ -137,11 +139,23 @@ def column_blocks(cell_start, ncx, ncz, reach, blocks):
 
 
 @pjit
-def interact(P, G, C, R, cell, blocks, nb):
-    """One force evaluation, each pair once (stages.rates_symmetric): the equation of
-    state and the cleared sums in one pass, then the even blocks of columns in
-    parallel, then the odd ones."""
+def boundary_densities(P, pid, G, C, B):
+    """mDBC: the boundary particles' densities from their ghost nodes (stages.build_boundary)."""
     n = P.x.shape[0]
+    for c in prange(n_chunks(n)):
+        boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
+
+
+@pjit
+def interact(P, G, C, R, cell, blocks, nb, pid, B):
+    """One force evaluation, each pair once (stages.rates_symmetric): under mDBC the
+    boundary densities from their ghosts first, then the equation of state and the
+    cleared sums in one pass, then the even blocks of columns in parallel, then the
+    odd ones."""
+    n = P.x.shape[0]
+    if B.on:
+        for c in prange(n_chunks(n)):
+            boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
     for c in prange(n_chunks(n)):
         equation_of_state_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C)
         clear_rates_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C, R)
@@ -242,6 +256,8 @@ class CpuArrays(NamedTuple):
     #: nblocks[0]: how many blocks of columns the last sort made
     nblocks: object
     limits: object
+    #: mDBC's ghosts (its piston_u is set per force evaluation)
+    B: object
 
 
 @jit
@@ -289,9 +305,15 @@ def reorder(x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch,
 
 
 @jit
-def evaluate(W):
+def ghosts(W, piston_u):
+    """mDBC's ghosts with the piston's velocity at the force evaluation's time."""
+    return Boundary(W.B.gdx, W.B.gdz, W.B.on, W.B.slip, piston_u)
+
+
+@jit
+def evaluate(W, piston_u):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
-    interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0])
+    interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u))
     lim = W.limits
     step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
@@ -323,7 +345,8 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             outside = sort_all(W)
             if outside:
                 return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
-        bad, amax2, vmax, dmax = evaluate(W)
+        u_now = piston_at(T, t)[1] if L.moving else 0.0
+        bad, amax2, vmax, dmax = evaluate(W, u_now)
         evals += 1
         if bad > 0:
             return RunResult(NOT_FINITE, bad, t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -345,12 +368,12 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             u1 = 0.0
         if L.symplectic:
             predictor(W.P, W.R, W.S0, W.C, Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
+            interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, uh))  # limits not needed
             evals += 1
             corrector(W.P, W.R, W.S0, W.C, Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
         else:
             verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
+            interact(W.P, W.G, W.C, W.R, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, u1))  # limits not needed
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
@@ -377,7 +400,7 @@ def _stale_with_imports(*kernels) -> None:
 
 
 _stale_with_imports(cell_ids, counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    interact, predictor, corrector, sort_all, reorder, evaluate, after_step, run_steps,
+                    boundary_densities, ghosts, interact, predictor, corrector, sort_all, reorder, evaluate, after_step, run_steps,
                     verlet_kick_drift, verlet_kick, fluid_fraction_column, pressure_at, step_limits, leaked_count,
                     relax)
 
@@ -433,12 +456,15 @@ class CpuSolver(Solver):
         return 0
 
     def interact(self) -> None:
-        interact(self.state(), self.grid(), self.constants, self.rates(), self.cell, self._blocks, self._nblocks[0])
+        """One force evaluation from Python (mDBC's ghosts with the piston at rest: the stepping loop is
+        run_steps, which gives them its velocity)."""
+        interact(self.state(), self.grid(), self.constants, self.rates(), self.cell, self._blocks, self._nblocks[0],
+                 self.pid, self.boundary())
 
     def arrays(self) -> CpuArrays:
         return CpuArrays(self.state(), self.rates(), self.start(), self.grid(), self.constants, self.pid, self.cid,
                          self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
-                         self._blocks, self._nblocks, self._limits)
+                         self._blocks, self._nblocks, self._limits, self.boundary())
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         return run_steps(self.arrays(), L, T, float(t), float(t_target), int(steps), float(piston_x), int(max_steps))

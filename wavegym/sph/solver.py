@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .state import FLUID, Constants, Grid, Particles, Rates, Relaxation, Start, Step
+from .state import FLUID, Boundary, Constants, Grid, Particles, Rates, Relaxation, Start, Step
 from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, piston_at, time_step
 
 FLOAT_STATE = ("x", "z", "u", "w", "rho")
@@ -77,6 +77,9 @@ class Solver:
         self._out = self._place(np.zeros(1), f8)
         #: the generation zone's target velocities by particle id (allocated by allocate_targets)
         self.u_target = self.w_target = None
+        #: mDBC's ghost offsets by particle id (set_ghosts; DBC: none, the stage is not run)
+        self.ghost_dx = self.ghost_dz = self._place(np.zeros(1), f8)
+        self.boundary_on = self.boundary_slip = 0
         self._allocate(n, shape.ncx * shape.ncz)
 
     # --- the tuples the kernels take -----------------------------------------
@@ -88,6 +91,15 @@ class Solver:
 
     def start(self) -> Start:
         return Start(self.x0, self.z0, self.u0, self.w0, self.r0)
+
+    def boundary(self, piston_u: float = 0.0) -> Boundary:
+        return Boundary(self.ghost_dx, self.ghost_dz, self.boundary_on, self.boundary_slip, float(piston_u))
+
+    def set_ghosts(self, gdx: np.ndarray, gdz: np.ndarray, slip: bool) -> None:
+        """Switch mDBC on: the ghost offsets of every particle id (:func:`~wavegym.sph.geometry.ghost_offsets`)."""
+        self.ghost_dx, self.ghost_dz = (self._place(a, np.float64) for a in (gdx, gdz))
+        self.boundary_on = 1
+        self.boundary_slip = int(slip)
 
     def grid(self) -> Grid:
         return Grid(self.cell_start, *self.shape[1:])
@@ -223,7 +235,7 @@ class Solver:
     def memory_bytes(self) -> int:
         arrays = [getattr(self, k) for k in STATE_DTYPES] + [
             self.x0, self.z0, self.u0, self.w0, self.r0, self.p_rho, self.inv_rho, self.ax, self.az, self.drho,
-            self.visc, self.csound, self._frac, self._out] + self._scratch() + (
+            self.visc, self.csound, self._frac, self._out, self.ghost_dx, self.ghost_dz] + self._scratch() + (
             [] if self.u_target is None else [self.u_target, self.w_target])
         return int(sum(a.nbytes for a in arrays))
 

@@ -25,6 +25,13 @@ from numba import uint64
 from . import kernels as K
 from .state import FLUID, FOURTAKAS, NO_DIFFUSION, PISTON
 
+#: mDBC: below this Shepard sum at the ghost node there is too little fluid to interpolate
+#: (above the water, a splash near a wall): the boundary particle keeps its continuity density
+MDBC_SHEPARD_MIN = 0.1
+#: mDBC: below this determinant (dimensionless, 1 in a full support) of the ghost's first-order
+#: system the Shepard value is taken instead
+MDBC_DET_MIN = 1e-3
+
 
 class Stages(NamedTuple):
     cell_of: object
@@ -502,3 +509,120 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
                   compile_pair(rates_symmetric),
                   *(compile_stage(f) for f in (step_limits, predictor, corrector, verlet_kick_drift, verlet_kick,
                                                fluid_fraction, pressure_at, leaked, relax)))
+
+
+def build_boundary(compile, compile_stage=None):
+    """The mDBC stage (``SPHConfig.boundary = "mdbc"``) compiled for a backend, as :func:`build` compiles
+    the others: ``boundary_densities(lo, hi, stride, P, pid, G, C, B)`` with B a
+    :class:`~wavegym.sph.state.Boundary`."""
+    compile_stage = compile_stage or compile
+    w_kernel = compile(K.wendland_w)
+    grad_factor = compile(K.wendland_grad_factor)
+
+    def boundary_densities(lo, hi, stride, P, pid, G, C, B):
+        """Every boundary particle's density from its ghost node g (English et al. 2022, mDBC): the
+        fluid's first-order corrected interpolation at g,
+
+            [ sum V_j W     -sum V_j W r     ] [rho_g ]   [ sum m_j W   ]
+            [ sum V_j F r   -sum V_j F r r^T ] [grad  ] = [ sum m_j F r ],   r = x_g - x_j,
+
+        (the Taylor expansion rho_j = rho_g - grad.r tested with W and grad W = F r: exact for a
+        linear field), extrapolated to the particle, rho_b = rho_g + (x_b - x_g).grad, never below
+        rho0 (as DBC's clamp: a wall that pulls the fluid makes it stick); Shepard (sum m W / sum V W)
+        where the system is ill-posed.  With free slip the particle's velocity is the ghost's Shepard
+        velocity mirrored about the wall's: normal part reversed, tangential part kept.
+        Reads fluid particles only and writes boundary ones: no two iterations touch the same datum."""
+        x = P.x
+        z = P.z
+        rho = P.rho
+        kind = P.kind
+        ncz = G.ncz
+        reach = G.reach
+        mass = C.mass
+        h_inv = 1.0 / C.h
+        r_max2 = 4.0 * C.h * C.h
+        for i in range(lo, hi, stride):
+            if kind[i] == FLUID:
+                continue
+            j = pid[i]
+            gdx = B.gdx[j]
+            gdz = B.gdz[j]
+            uw = B.piston_u if kind[i] == PISTON else 0.0
+            if B.slip:
+                P.u[i] = uw
+                P.w[i] = 0.0
+            if gdx == 0.0 and gdz == 0.0:
+                continue
+            gx = x[i] + gdx
+            gz = z[i] + gdz
+            a00 = 0.0
+            a01 = 0.0
+            a02 = 0.0
+            a10 = 0.0
+            a20 = 0.0
+            a11 = 0.0
+            a12 = 0.0
+            a22 = 0.0
+            b0 = 0.0
+            b1 = 0.0
+            b2 = 0.0
+            su = 0.0
+            sw = 0.0
+            cx = min(max(int((gx - G.xmin) * G.inv_cell), 0), G.ncx - 1)
+            cz = min(max(int((gz - G.zmin) * G.inv_cell), 0), ncz - 1)
+            z_lo = max(cz - reach, 0)
+            z_hi = min(cz + reach, ncz - 1)
+            for ccx in range(max(cx - reach, 0), min(cx + reach + 1, G.ncx)):
+                base = ccx * ncz
+                for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
+                    if kind[b] != FLUID:
+                        continue
+                    rx = gx - x[b]
+                    rz = gz - z[b]
+                    r2 = rx * rx + rz * rz
+                    if r2 >= r_max2:
+                        continue
+                    r = math.sqrt(r2)
+                    wk = w_kernel(r, h_inv, C.alpha_d)
+                    fk = grad_factor(r, h_inv, C.alpha_d)
+                    vb = mass / rho[b]
+                    wv = vb * wk
+                    fv = vb * fk
+                    a00 += wv
+                    a01 -= wv * rx
+                    a02 -= wv * rz
+                    a10 += fv * rx
+                    a20 += fv * rz
+                    a11 -= fv * rx * rx
+                    a12 -= fv * rx * rz
+                    a22 -= fv * rz * rz
+                    b0 += mass * wk
+                    b1 += mass * fk * rx
+                    b2 += mass * fk * rz
+                    su += wv * P.u[b]
+                    sw += wv * P.w[b]
+            if a00 < MDBC_SHEPARD_MIN:
+                continue
+            rb = b0 / a00
+            # the matrix is not symmetric (a01 != a10): Cramer's rule
+            c0 = a11 * a22 - a12 * a12
+            c1 = a10 * a22 - a12 * a20
+            c2 = a10 * a12 - a11 * a20
+            det = a00 * c0 - a01 * c1 + a02 * c2
+            if abs(det) >= MDBC_DET_MIN:
+                d0 = b0 * c0 - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a12 - a11 * b2)
+                d1 = a00 * (b1 * a22 - a12 * b2) - b0 * c1 + a02 * (a10 * b2 - b1 * a20)
+                d2 = a00 * (a11 * b2 - b1 * a12) - a01 * (a10 * b2 - b1 * a20) + b0 * c2
+                rb = (d0 - gdx * d1 - gdz * d2) / det
+            rho[i] = rb if rb > C.rho0 else C.rho0
+            if B.slip:
+                inv_n = 1.0 / math.sqrt(gdx * gdx + gdz * gdz)
+                nx = gdx * inv_n
+                nz = gdz * inv_n
+                vx = su / a00 - uw
+                vz = sw / a00
+                vn = vx * nx + vz * nz
+                P.u[i] = uw + vx - 2.0 * vn * nx
+                P.w[i] = vz - 2.0 * vn * nz
+
+    return compile_stage(boundary_densities)

@@ -111,3 +111,18 @@ class Relaxation(NamedTuple):
     x1: float
     rate: float
     dt: float
+
+
+class Boundary(NamedTuple):
+    """mDBC (``SPHConfig.boundary = "mdbc"``): the ghost node of boundary particle i lies at
+    (x_i + gdx[pid_i], z_i + gdz[pid_i]), mirrored across the wall into the fluid (a rigid
+    offset: the piston's ghosts move with it); (0, 0) for fluid particles.  ``on``: 0 is DBC
+    (the stage does nothing), 1 mDBC; ``slip`` 1 mirrors the ghost's velocity onto the
+    boundary particle (free slip) about the wall's velocity, which is ``piston_u`` on the
+    piston and 0 elsewhere."""
+
+    gdx: object
+    gdz: object
+    on: int
+    slip: int
+    piston_u: float

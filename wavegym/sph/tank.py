@@ -25,7 +25,7 @@ from ..models.base import Motion, WaveModel
 from ..motion import StillPiston
 from .backends import resolve_backend, solver_class
 from .config import SPHConfig
-from .geometry import build_particles, hydrostatic_density, particle_mass
+from .geometry import build_particles, ghost_offsets, hydrostatic_density, particle_mass
 from .kernels import alpha_d_2d
 from .solver import STATE_DTYPES
 from .state import DIFFUSION_CODES, FLUID, NO_DIFFUSION, Constants, Grid
@@ -82,6 +82,9 @@ class SPHTank(WaveModel):
                  cache_dir=None):
         super().__init__(config.probes, config.depth, config.output_dt)
         self.backend = resolve_backend(backend)
+        if config.boundary != "dbc" and self.backend != "cpu":
+            raise ValueError(f"SPHConfig.boundary: {config.boundary!r} runs on the CPU backend only, got "
+                             f"backend={self.backend!r}; use backend='cpu' or boundary='dbc'")
         self.config = cfg = config
         self.cache_dir = None if cache_dir is False else Path(cache_dir) if cache_dir else user_cache_dir()
         self.motion: Motion = motion if motion is not None else StillPiston()
@@ -117,6 +120,8 @@ class SPHTank(WaveModel):
         #: the particle arrays and the kernels of the backend
         self.solver = solver_class(self.backend)(x.astype(np.float64), z.astype(np.float64), rho, kind, shape,
                                                  self.constants, n_heights)
+        if cfg.boundary == "mdbc":
+            self.solver.set_ghosts(*ghost_offsets(x, z, kind, cfg), slip=cfg.boundary_slip == "free-slip")
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
         #: a coupled window's generation zone: ``relaxation_source(x, z, t)`` -> target (u, w) at the
