@@ -8,6 +8,7 @@ ghost sees no fluid (behind the piston, above the water) the particle keeps the 
 import numpy as np
 import pytest
 
+from wavegym.probes import PRESSURE, Probe
 from wavegym.sph import cpu
 from wavegym.sph.config import Obstacle, SPHConfig
 from wavegym.sph.geometry import build_particles, ghost_offsets
@@ -70,3 +71,34 @@ def test_ghosts_mirror_across_the_nearest_wall():
 def test_bad_boundary_options_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=rf"^SPHConfig\.{field}:"):
         SPHConfig(length=0.6, depth=0.3, dp=0.01, **kwargs)
+
+
+
+def test_still_water_with_mdbc_is_hydrostatic_in_the_fluid_and_in_the_walls():
+    """A 0.6 m x 0.2 m still tank at dp 1 cm (3 s settle, 1.5 s run): the bed sensor within 2 % of
+    rho g h, every bed and far-wall particle's pressure within 2 % of rho g (h - z) at its own depth
+    (the ghost's value carried to it; DBC's scatter by up to 24 % there and its third layer reads
+    11 % low: docs/notes/boundary-and-shifting.md), the particles moving less than 0.1 dp over the
+    last second."""
+    length, depth, dp = 0.6, 0.2, 0.01
+    cfg = SPHConfig(length=length, depth=depth, dp=dp, settle_time=3.0, boundary="mdbc",
+                    probes=(Probe("bed", PRESSURE, length / 2, 0.0),))
+    tank = SPHTank(cfg, cache_dir=False)
+    tank.settle()
+    tank.advance(0.5)
+    p0 = tank.particles()
+    tank.advance(1.5)
+    p = tank.particles()
+    t, v = tank.samples()
+    C = tank.constants
+    rho_g = C.rho0 * cfg.gravity
+    assert abs(v[t >= 0.5 - 1e-9, 0].mean() / (rho_g * depth) - 1.0) < 0.02
+    f = p0["fluid"]
+    assert np.hypot(p["x"][f] - p0["x"][f], p["z"][f] - p0["z"][f]).mean() < 0.1 * dp
+    assert tank.leaked == 0
+    x, z = p["x"], p["z"]
+    pressure = C.B * ((p["rho"] / C.rho0) ** C.gamma - 1.0)
+    walls = ~p["fluid"] & (((z < 0) & (x > 0.1) & (x < 0.5)) | ((x > length) & (z > 0) & (z < 0.5 * depth)))
+    assert walls.sum() == 3 * 40 + 3 * 10
+    err = pressure[walls] / (rho_g * (depth - z[walls])) - 1.0
+    assert np.abs(err).max() < 0.02, np.abs(err).max()

@@ -16,6 +16,7 @@ DIFFUSION_VARIANTS = ("molteni", "fourtakas", "none")
 SCHEMES = ("symplectic", "verlet")
 BOUNDARIES = ("dbc", "mdbc")
 BOUNDARY_SLIPS = ("no-slip", "free-slip")
+SHIFTINGS = ("none", "fickian")
 
 #: the fewest particles over the still-water depth the SPH tank accepts
 MIN_DEPTH_PER_DP = 10.0
@@ -143,6 +144,10 @@ FIELDS: tuple[Field, ...] = (
     Field("boundary_slip", "no-slip", "what the fluid feels of the walls' velocity under mDBC: 'no-slip' "
           "(the wall's own) or 'free-slip' (the ghost's velocity mirrored: no shear at the wall)",
           choices=BOUNDARY_SLIPS),
+    # Fickian shifting (Lind et al. 2012, Skillen et al. 2013's coefficient) keeps the packing even
+    Field("shifting", "none", "particle shifting after each step: 'none' or 'fickian' (dr = -A h |u| dt grad C, "
+          "only its part along the free surface near it; CPU backend)", choices=SHIFTINGS),
+    Field("shifting_coef", 2.0, "the Fickian shifting's A", gt=0, le=10.0),
 )
 
 BY_NAME: dict[str, Field] = {f.name: f for f in FIELDS}

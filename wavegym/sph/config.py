@@ -74,6 +74,8 @@ class SPHConfig:
     laminar_nu: float = default("laminar_nu")
     boundary: str = default("boundary")
     boundary_slip: str = default("boundary_slip")
+    shifting: str = default("shifting")
+    shifting_coef: float = default("shifting_coef")
 
     def __post_init__(self):
         def need(cond, name, msg):

@@ -23,7 +23,7 @@ from numba import prange
 from ..fingerprint import source_fingerprint
 from . import stages, stepping
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Boundary, Step
+from .state import Boundary, Shifting, Step
 from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -40,6 +40,7 @@ _stage = dict(inline="never", error_model="numpy")
  leaked_over, relax_over) = stages.build(nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
 
 boundary_densities_over = stages.build_boundary(nb.njit(inline="always"), nb.njit(**_stage))
+shift_of_over, shift_apply_over = stages.build_shifting(nb.njit(inline="always"), nb.njit(**_stage))
 
 # the loop's rules, exactly as the Python loop evaluates them (no fastmath)
 piston_at = nb.njit(inline="always")(stepping.piston_at)
@@ -258,6 +259,8 @@ class CpuArrays(NamedTuple):
     limits: object
     #: mDBC's ghosts (its piston_u is set per force evaluation)
     B: object
+    #: shifting's scratch and coefficient (its dt is set per step)
+    Sh: object
 
 
 @jit
@@ -328,9 +331,23 @@ def evaluate(W, piston_u):
     return bad, amax2, vmax, dmax
 
 
+@pjit
+def shift(P, G, C, S):
+    """Fickian shifting: every fluid particle's shift from the positions at the end of the step, then all
+    applied (stages.build_shifting)."""
+    n = P.x.shape[0]
+    for c in prange(n_chunks(n)):
+        shift_of_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, G, C, S)
+    for c in prange(n_chunks(n)):
+        shift_apply_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, S)
+
+
 @jit
-def after_step(W, L):
-    """The optional per-particle stages that run at the end of every step (none yet)."""
+def after_step(W, L, dt):
+    """The optional per-particle stages that run at the end of every step: shifting (the grid is the
+    step's sort: particles moved less than a cell since)."""
+    if W.Sh.coef > 0.0:
+        shift(W.P, W.G, W.C, Shifting(W.Sh.dx, W.Sh.dz, W.Sh.coef, dt))
 
 
 @jit
@@ -377,7 +394,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
-        after_step(W, L)
+        after_step(W, L, dt)
         piston_x = x1
         t = t + dt
         steps += 1
@@ -400,7 +417,7 @@ def _stale_with_imports(*kernels) -> None:
 
 
 _stale_with_imports(cell_ids, counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    boundary_densities, ghosts, interact, predictor, corrector, sort_all, reorder, evaluate, after_step, run_steps,
+                    boundary_densities, ghosts, shift, interact, predictor, corrector, sort_all, reorder, evaluate, after_step, run_steps,
                     verlet_kick_drift, verlet_kick, fluid_fraction_column, pressure_at, step_limits, leaked_count,
                     relax)
 
@@ -464,7 +481,7 @@ class CpuSolver(Solver):
     def arrays(self) -> CpuArrays:
         return CpuArrays(self.state(), self.rates(), self.start(), self.grid(), self.constants, self.pid, self.cid,
                          self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
-                         self._blocks, self._nblocks, self._limits, self.boundary())
+                         self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting())
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         return run_steps(self.arrays(), L, T, float(t), float(t_target), int(steps), float(piston_x), int(max_steps))

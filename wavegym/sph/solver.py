@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .state import FLUID, Boundary, Constants, Grid, Particles, Rates, Relaxation, Start, Step
+from .state import FLUID, Boundary, Constants, Shifting, Grid, Particles, Rates, Relaxation, Start, Step
 from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, piston_at, time_step
 
 FLOAT_STATE = ("x", "z", "u", "w", "rho")
@@ -80,6 +80,9 @@ class Solver:
         #: mDBC's ghost offsets by particle id (set_ghosts; DBC: none, the stage is not run)
         self.ghost_dx = self.ghost_dz = self._place(np.zeros(1), f8)
         self.boundary_on = self.boundary_slip = 0
+        #: shifting's scratch (set_shifting; none: the stage is not run)
+        self.shift_dx = self.shift_dz = self._place(np.zeros(1), f8)
+        self.shift_coef = 0.0
         self._allocate(n, shape.ncx * shape.ncz)
 
     # --- the tuples the kernels take -----------------------------------------
@@ -100,6 +103,14 @@ class Solver:
         self.ghost_dx, self.ghost_dz = (self._place(a, np.float64) for a in (gdx, gdz))
         self.boundary_on = 1
         self.boundary_slip = int(slip)
+
+    def shifting(self) -> Shifting:
+        return Shifting(self.shift_dx, self.shift_dz, float(self.shift_coef), 0.0)
+
+    def set_shifting(self, coef: float) -> None:
+        """Switch Fickian shifting on with coefficient A = coef."""
+        self.shift_dx, self.shift_dz = (self._place(np.zeros(self.n), np.float64) for _ in range(2))
+        self.shift_coef = float(coef)
 
     def grid(self) -> Grid:
         return Grid(self.cell_start, *self.shape[1:])
@@ -235,7 +246,8 @@ class Solver:
     def memory_bytes(self) -> int:
         arrays = [getattr(self, k) for k in STATE_DTYPES] + [
             self.x0, self.z0, self.u0, self.w0, self.r0, self.p_rho, self.inv_rho, self.ax, self.az, self.drho,
-            self.visc, self.csound, self._frac, self._out, self.ghost_dx, self.ghost_dz] + self._scratch() + (
+            self.visc, self.csound, self._frac, self._out, self.ghost_dx, self.ghost_dz, self.shift_dx,
+            self.shift_dz] + self._scratch() + (
             [] if self.u_target is None else [self.u_target, self.w_target])
         return int(sum(a.nbytes for a in arrays))
 

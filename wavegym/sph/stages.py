@@ -31,6 +31,11 @@ MDBC_SHEPARD_MIN = 0.1
 #: mDBC: below this determinant (dimensionless, 1 in a full support) of the ghost's first-order
 #: system the Shepard value is taken instead
 MDBC_DET_MIN = 1e-3
+#: shifting: the divergence of position -sum V_b F r^2 is 2 in a full 2-D support; below
+#: SHIFT_SURFACE the support is cut by the free surface (only the shift along it is kept),
+#: below SHIFT_ALONE the particle is nearly alone (a splash: not shifted)
+SHIFT_SURFACE = 1.5
+SHIFT_ALONE = 0.8
 
 
 class Stages(NamedTuple):
@@ -626,3 +631,70 @@ def build_boundary(compile, compile_stage=None):
                 P.w[i] = vz - 2.0 * vn * nz
 
     return compile_stage(boundary_densities)
+
+
+def build_shifting(compile, compile_stage=None):
+    """The Fickian shifting stages compiled for a backend: ``shift_of(lo, hi, stride, P, G, C, S)`` and
+    ``shift_apply(lo, hi, stride, P, S)``, S a :class:`~wavegym.sph.state.Shifting`."""
+    compile_stage = compile_stage or compile
+    grad_factor = compile(K.wendland_grad_factor)
+
+    def shift_of(lo, hi, stride, P, G, C, S):
+        """Each fluid particle's shift dr = -A h |u| dt grad C (Lind et al. 2012; the coefficient of
+        Skillen et al. 2013), grad C = sum_b V_b F r_ab over every neighbour (fluid and boundary, so
+        a wall is as full as water); where the divergence of position -sum V_b F r^2 shows a cut
+        support (the free surface) only the part normal to grad C is removed, a nearly lone
+        particle is not shifted.  Written to S.dx, S.dz (the positions are read only)."""
+        x = P.x
+        z = P.z
+        ncz = G.ncz
+        reach = G.reach
+        h_inv = 1.0 / C.h
+        r_max2 = 4.0 * C.h * C.h
+        k = S.coef * C.h * S.dt
+        for a in range(lo, hi, stride):
+            S.dx[a] = 0.0
+            S.dz[a] = 0.0
+            if P.kind[a] != FLUID:
+                continue
+            xa = x[a]
+            za = z[a]
+            gx = 0.0
+            gz = 0.0
+            div = 0.0
+            cx = min(max(int((xa - G.xmin) * G.inv_cell), 0), G.ncx - 1)
+            cz = min(max(int((za - G.zmin) * G.inv_cell), 0), ncz - 1)
+            z_lo = max(cz - reach, 0)
+            z_hi = min(cz + reach, ncz - 1)
+            for ccx in range(max(cx - reach, 0), min(cx + reach + 1, G.ncx)):
+                base = ccx * ncz
+                for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
+                    dx = xa - x[b]
+                    dz = za - z[b]
+                    r2 = dx * dx + dz * dz
+                    if r2 >= r_max2:
+                        continue
+                    fv = C.mass / P.rho[b] * grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
+                    gx += fv * dx
+                    gz += fv * dz
+                    div -= fv * r2
+            if div < SHIFT_ALONE:
+                continue
+            speed = math.sqrt(P.u[a] * P.u[a] + P.w[a] * P.w[a])
+            sx = -k * speed * gx
+            sz = -k * speed * gz
+            if div < SHIFT_SURFACE:
+                g2 = gx * gx + gz * gz
+                if g2 > 0.0:
+                    along = (sx * gx + sz * gz) / g2
+                    sx -= along * gx
+                    sz -= along * gz
+            S.dx[a] = sx
+            S.dz[a] = sz
+
+    def shift_apply(lo, hi, stride, P, S):
+        for a in range(lo, hi, stride):
+            P.x[a] = P.x[a] + S.dx[a]
+            P.z[a] = P.z[a] + S.dz[a]
+
+    return compile_stage(shift_of), compile_stage(shift_apply)

@@ -126,3 +126,13 @@ class Boundary(NamedTuple):
     on: int
     slip: int
     piston_u: float
+
+
+class Shifting(NamedTuple):
+    """Fickian shifting (``SPHConfig.shifting = "fickian"``): each fluid particle's shift over a step
+    of ``dt`` goes to (dx, dz) before any is applied; ``coef`` is A (0: off, the stage is not run)."""
+
+    dx: object
+    dz: object
+    coef: float
+    dt: float

@@ -82,9 +82,10 @@ class SPHTank(WaveModel):
                  cache_dir=None):
         super().__init__(config.probes, config.depth, config.output_dt)
         self.backend = resolve_backend(backend)
-        if config.boundary != "dbc" and self.backend != "cpu":
-            raise ValueError(f"SPHConfig.boundary: {config.boundary!r} runs on the CPU backend only, got "
-                             f"backend={self.backend!r}; use backend='cpu' or boundary='dbc'")
+        for name, off in (("boundary", "dbc"), ("shifting", "none")):
+            if getattr(config, name) != off and self.backend != "cpu":
+                raise ValueError(f"SPHConfig.{name}: {getattr(config, name)!r} runs on the CPU backend only, got "
+                                 f"backend={self.backend!r}; use backend='cpu' or {name}={off!r}")
         self.config = cfg = config
         self.cache_dir = None if cache_dir is False else Path(cache_dir) if cache_dir else user_cache_dir()
         self.motion: Motion = motion if motion is not None else StillPiston()
@@ -122,6 +123,8 @@ class SPHTank(WaveModel):
                                                  self.constants, n_heights)
         if cfg.boundary == "mdbc":
             self.solver.set_ghosts(*ghost_offsets(x, z, kind, cfg), slip=cfg.boundary_slip == "free-slip")
+        if cfg.shifting == "fickian":
+            self.solver.set_shifting(cfg.shifting_coef)
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
         #: a coupled window's generation zone: ``relaxation_source(x, z, t)`` -> target (u, w) at the
@@ -236,6 +239,10 @@ class SPHTank(WaveModel):
         self._t = -cfg.settle_time
         t_end = self._t
         phases = cfg.settle_phases()
+        # mDBC takes over after the first phase: the starting lattice may stand off a wall (a tank length
+        # that is no multiple of dp), and the water's slump into that gap, against ghosts that see the
+        # gap, would push particles through the wall; DBC's continuity stops them
+        boundary_on, self.solver.boundary_on = self.solver.boundary_on, 0
         try:
             self._set_sound_speed(cfg.settle_c0)
             for k, (duration, beta) in enumerate(phases):
@@ -243,8 +250,10 @@ class SPHTank(WaveModel):
                     self._set_sound_speed(cfg.c0)
                 t_end += duration
                 self._run(t_end, moving=False, relax=beta)
+                self.solver.boundary_on = boundary_on
         finally:
             self.motion = motion
+            self.solver.boundary_on = boundary_on
             self._set_sound_speed(cfg.c0)
         self.settle_steps = self._steps
         self.max_density_variation = 0.0  # the settle's, at its own sound speed, is not the run's
