@@ -18,7 +18,7 @@ DT = 1e-3
 def _shifts(tank):
     s = tank.solver
     tank._sort()
-    S = Shifting(np.zeros(s.n), np.zeros(s.n), tank.config.shifting_coef, DT)
+    S = Shifting(np.zeros(s.n), np.zeros(s.n), tank.config.shifting_coef, DT, tank.config.shifting_surface)
     x0, z0 = np.array(s.x), np.array(s.z)
     cpu.shift(s.state(), s.grid(), s.constants, S)
     assert np.allclose(np.asarray(s.x) - x0, S.dx, atol=1e-15) and np.allclose(np.asarray(s.z) - z0, S.dz, atol=1e-15)

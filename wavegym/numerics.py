@@ -148,6 +148,8 @@ FIELDS: tuple[Field, ...] = (
     Field("shifting", "none", "particle shifting after each step: 'none' or 'fickian' (dr = -A h |u| dt grad C, "
           "only its part along the free surface near it; CPU backend)", choices=SHIFTINGS),
     Field("shifting_coef", 2.0, "the Fickian shifting's A", gt=0, le=10.0),
+    Field("shifting_surface", 1.5, "the Fickian shifting moves a particle only along the free surface where the "
+          "divergence of position (2 in a full support) is below this", gt=0, le=2.0),
 )
 
 BY_NAME: dict[str, Field] = {f.name: f for f in FIELDS}

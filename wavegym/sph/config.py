@@ -76,6 +76,7 @@ class SPHConfig:
     boundary_slip: str = default("boundary_slip")
     shifting: str = default("shifting")
     shifting_coef: float = default("shifting_coef")
+    shifting_surface: float = default("shifting_surface")
 
     def __post_init__(self):
         def need(cond, name, msg):

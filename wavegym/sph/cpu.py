@@ -347,7 +347,7 @@ def after_step(W, L, dt):
     """The optional per-particle stages that run at the end of every step: shifting (the grid is the
     step's sort: particles moved less than a cell since)."""
     if W.Sh.coef > 0.0:
-        shift(W.P, W.G, W.C, Shifting(W.Sh.dx, W.Sh.dz, W.Sh.coef, dt))
+        shift(W.P, W.G, W.C, Shifting(W.Sh.dx, W.Sh.dz, W.Sh.coef, dt, W.Sh.surface))
 
 
 @jit

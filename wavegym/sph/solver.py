@@ -83,6 +83,7 @@ class Solver:
         #: shifting's scratch (set_shifting; none: the stage is not run)
         self.shift_dx = self.shift_dz = self._place(np.zeros(1), f8)
         self.shift_coef = 0.0
+        self.shift_surface = 2.0
         self._allocate(n, shape.ncx * shape.ncz)
 
     # --- the tuples the kernels take -----------------------------------------
@@ -105,12 +106,13 @@ class Solver:
         self.boundary_slip = int(slip)
 
     def shifting(self) -> Shifting:
-        return Shifting(self.shift_dx, self.shift_dz, float(self.shift_coef), 0.0)
+        return Shifting(self.shift_dx, self.shift_dz, float(self.shift_coef), 0.0, float(self.shift_surface))
 
-    def set_shifting(self, coef: float) -> None:
-        """Switch Fickian shifting on with coefficient A = coef."""
+    def set_shifting(self, coef: float, surface: float) -> None:
+        """Switch Fickian shifting on with coefficient A = coef, along the surface below a divergence ``surface``."""
         self.shift_dx, self.shift_dz = (self._place(np.zeros(self.n), np.float64) for _ in range(2))
         self.shift_coef = float(coef)
+        self.shift_surface = float(surface)
 
     def grid(self) -> Grid:
         return Grid(self.cell_start, *self.shape[1:])

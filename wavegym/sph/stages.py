@@ -32,9 +32,7 @@ MDBC_SHEPARD_MIN = 0.1
 #: system the Shepard value is taken instead
 MDBC_DET_MIN = 1e-3
 #: shifting: the divergence of position -sum V_b F r^2 is 2 in a full 2-D support; below
-#: SHIFT_SURFACE the support is cut by the free surface (only the shift along it is kept),
-#: below SHIFT_ALONE the particle is nearly alone (a splash: not shifted)
-SHIFT_SURFACE = 1.5
+#: SHIFT_ALONE the particle is nearly alone (a splash: not shifted)
 SHIFT_ALONE = 0.8
 
 
@@ -683,7 +681,7 @@ def build_shifting(compile, compile_stage=None):
             speed = math.sqrt(P.u[a] * P.u[a] + P.w[a] * P.w[a])
             sx = -k * speed * gx
             sz = -k * speed * gz
-            if div < SHIFT_SURFACE:
+            if div < S.surface:
                 g2 = gx * gx + gz * gz
                 if g2 > 0.0:
                     along = (sx * gx + sz * gz) / g2

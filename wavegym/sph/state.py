@@ -130,9 +130,11 @@ class Boundary(NamedTuple):
 
 class Shifting(NamedTuple):
     """Fickian shifting (``SPHConfig.shifting = "fickian"``): each fluid particle's shift over a step
-    of ``dt`` goes to (dx, dz) before any is applied; ``coef`` is A (0: off, the stage is not run)."""
+    of ``dt`` goes to (dx, dz) before any is applied; ``coef`` is A (0: off, the stage is not run);
+    below a divergence of position of ``surface`` only the shift along the free surface is kept."""
 
     dx: object
     dz: object
     coef: float
     dt: float
+    surface: float
