@@ -77,7 +77,9 @@ def test_layout_puts_gauges_every_wavelength_before_the_damping_zone():
 
 def test_bad_numerics_fail_before_any_particle():
     case = D.CASES["kobe_a50"]
-    with pytest.raises(ValueError, match="'boundary'"):
+    with pytest.raises(ValueError, match="'wall_model'"):
+        D.sph_config(case, 0.04, D.layout(case, 4, 6), {"wall_model": "ghost"})
+    with pytest.raises(ValueError, match=r"^SPHConfig\.boundary: must be one of 'dbc', 'mdbc', got 'ghost'$"):
         D.sph_config(case, 0.04, D.layout(case, 4, 6), {"boundary": "ghost"})
     with pytest.raises(ValueError, match="alpha"):
         D.sph_config(case, 0.04, D.layout(case, 4, 6), {"alpha": -1.0})
@@ -89,8 +91,10 @@ def test_cli_refuses_bad_input_before_any_run(tmp_path, capsys):
     from wavegym.cli import main
 
     out = tmp_path / "decay"
+    assert main(["validate", "decay", "--numerics", "wall_model=ghost", "--out", str(out)]) == 2
+    assert "'wall_model'" in capsys.readouterr().err
     assert main(["validate", "decay", "--numerics", "boundary=ghost", "--out", str(out)]) == 2
-    assert "'boundary'" in capsys.readouterr().err
+    assert "SPHConfig.boundary" in capsys.readouterr().err
     assert main(["validate", "decay", "--case", "nope", "--out", str(out)]) == 2
     assert main(["validate", "decay", "--numerics", "alpha=-1", "--out", str(out)]) == 2
     assert "alpha" in capsys.readouterr().err
