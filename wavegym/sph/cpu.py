@@ -26,7 +26,7 @@ from numba import prange
 from ..fingerprint import source_fingerprint
 from . import stages, stepping
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Rates, Step
+from .state import Boundary, Rates, Shifting, Step
 from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -41,6 +41,9 @@ _stage = dict(inline="never", error_model="numpy")
 (cell_of, equation_of_state_over, rates_over, clear_rates_over, rates_symmetric_over, limits_over, predictor_over,
  corrector_over, verlet_kick_drift_over, verlet_kick_over, fluid_fraction_over, pressure_at_point,
  leaked_over, relax_over) = stages.build(nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
+
+boundary_densities_over = stages.build_boundary(nb.njit(inline="always"), nb.njit(**_stage))
+shift_of_over, shift_apply_over = stages.build_shifting(nb.njit(inline="always"), nb.njit(**_stage))
 
 # the loop's rules, exactly as the Python loop evaluates them (no fastmath)
 piston_at = nb.njit(inline="always")(stepping.piston_at)
@@ -171,14 +174,26 @@ def _add_odd(lo, hi, R, R2):
 
 
 @pjit
-def interact(P, G, C, R, R2, cell, blocks, nb):
+def boundary_densities(P, pid, G, C, B):
+    """mDBC: the boundary particles' densities from their ghost nodes (stages.build_boundary)."""
+    n = P.x.shape[0]
+    for c in prange(n_chunks(n)):
+        boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
+
+
+@pjit
+def interact(P, G, C, R, R2, cell, blocks, nb, pid, B):
     """One force evaluation, each pair once (stages.rates_symmetric), in one parallel
     region: the even blocks of columns add to R, the odd ones to R2, so two blocks
     that write to the same particles (a block writes to the ``reach`` columns right
     of it) never write to the same array; R2 is then added to R.  Each parallel
     region wakes the sleeping threads (~50-80 us), which at the env's 2-20 k
-    particles costs as much as the pairs of a block."""
+    particles costs as much as the pairs of a block.  Under mDBC the boundary
+    densities come from their ghosts first (a gather, in parallel)."""
     n = P.x.shape[0]
+    if B.on:
+        for c in prange(n_chunks(n)):
+            boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
     if n < SERIAL_BELOW:
         equation_of_state_over(0, n, 1, P, C)
         clear_rates_over(0, n, 1, P, C, R)
@@ -322,6 +337,10 @@ class CpuArrays(NamedTuple):
     #: nblocks[0]: how many blocks of columns the last sort made
     nblocks: object
     limits: object
+    #: mDBC's ghosts (its piston_u is set per force evaluation)
+    B: object
+    #: shifting's scratch and coefficient (its dt is set per step)
+    Sh: object
 
 
 @jit
@@ -387,9 +406,15 @@ def reorder(x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch,
 
 
 @jit
-def evaluate(W):
+def ghosts(W, piston_u):
+    """mDBC's ghosts with the piston's velocity at the force evaluation's time."""
+    return Boundary(W.B.gdx, W.B.gdz, W.B.on, W.B.slip, piston_u)
+
+
+@jit
+def evaluate(W, piston_u):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
-    interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0])
+    interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u))
     lim = W.limits
     step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
@@ -404,9 +429,23 @@ def evaluate(W):
     return bad, amax2, vmax, dmax
 
 
+@pjit
+def shift(P, G, C, S):
+    """Fickian shifting: every fluid particle's shift from the positions at the end of the step, then all
+    applied (stages.build_shifting)."""
+    n = P.x.shape[0]
+    for c in prange(n_chunks(n)):
+        shift_of_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, G, C, S)
+    for c in prange(n_chunks(n)):
+        shift_apply_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, S)
+
+
 @jit
-def after_step(W, L):
-    """The optional per-particle stages that run at the end of every step (none yet)."""
+def after_step(W, L, dt):
+    """The optional per-particle stages that run at the end of every step: shifting (the grid is the
+    step's sort: particles moved less than a cell since)."""
+    if W.Sh.coef > 0.0:
+        shift(W.P, W.G, W.C, Shifting(W.Sh.dx, W.Sh.dz, W.Sh.coef, dt, W.Sh.surface))
 
 
 @jit
@@ -421,7 +460,8 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             outside = sort_all(W)
             if outside:
                 return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
-        bad, amax2, vmax, dmax = evaluate(W)
+        u_now = piston_at(T, t)[1] if L.moving else 0.0
+        bad, amax2, vmax, dmax = evaluate(W, u_now)
         evals += 1
         if bad > 0:
             return RunResult(NOT_FINITE, bad, t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -443,16 +483,16 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             u1 = 0.0
         if L.symplectic:
             predictor(W.P, W.R, W.S0, W.C, Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
+            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, uh))  # limits not needed
             evals += 1
             corrector(W.P, W.R, W.S0, W.C, Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
         else:
             verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0])  # its limits are not needed
+            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, u1))  # limits not needed
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
-        after_step(W, L)
+        after_step(W, L, dt)
         piston_x = x1
         t = t + dt
         steps += 1
@@ -475,8 +515,8 @@ def _stale_with_imports(*kernels) -> None:
 
 
 _stale_with_imports(cell_ids, counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    interact, _clear_odd, _add_odd, predictor, corrector, sort_all, reorder, _gather_sorted,
-                    _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
+                    boundary_densities, ghosts, shift, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
+                    reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, leaked_count, relax)
 
 
@@ -532,13 +572,15 @@ class CpuSolver(Solver):
         return 0
 
     def interact(self) -> None:
+        """One force evaluation from Python (mDBC's ghosts with the piston at rest: the stepping loop is
+        run_steps, which gives them its velocity)."""
         interact(self.state(), self.grid(), self.constants, self.rates(), self._odd, self.cell, self._blocks,
-                 self._nblocks[0])
+                 self._nblocks[0], self.pid, self.boundary())
 
     def arrays(self) -> CpuArrays:
         return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
-                         self._blocks, self._nblocks, self._limits)
+                         self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting())
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         return run_steps(self.arrays(), L, T, float(t), float(t_target), int(steps), float(piston_x), int(max_steps))

@@ -25,7 +25,7 @@ from ..models.base import Motion, WaveModel
 from ..motion import StillPiston
 from .backends import resolve_backend, solver_class
 from .config import SPHConfig
-from .geometry import build_particles, hydrostatic_density, particle_mass
+from .geometry import build_particles, ghost_offsets, hydrostatic_density, particle_mass
 from .kernels import alpha_d_2d
 from .solver import STATE_DTYPES
 from .state import DIFFUSION_CODES, FLUID, NO_DIFFUSION, Constants, Grid
@@ -86,6 +86,10 @@ class SPHTank(WaveModel):
                  cache_dir=None):
         super().__init__(config.probes, config.depth, config.output_dt)
         self.backend = resolve_backend(backend)
+        for name, off in (("boundary", "dbc"), ("shifting", "none")):
+            if getattr(config, name) != off and self.backend != "cpu":
+                raise ValueError(f"SPHConfig.{name}: {getattr(config, name)!r} runs on the CPU backend only, got "
+                                 f"backend={self.backend!r}; use backend='cpu' or {name}={off!r}")
         self.config = cfg = config
         self.cache_dir = None if cache_dir is False else Path(cache_dir) if cache_dir else user_cache_dir()
         self.motion: Motion = motion if motion is not None else StillPiston()
@@ -121,6 +125,10 @@ class SPHTank(WaveModel):
         #: the particle arrays and the kernels of the backend
         self.solver = solver_class(self.backend)(x.astype(np.float64), z.astype(np.float64), rho, kind, shape,
                                                  self.constants, n_heights)
+        if cfg.boundary == "mdbc":
+            self.solver.set_ghosts(*ghost_offsets(x, z, kind, cfg), slip=cfg.boundary_slip == "free-slip")
+        if cfg.shifting == "fickian":
+            self.solver.set_shifting(cfg.shifting_coef, cfg.shifting_surface)
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
         #: a coupled window's generation zone: ``relaxation_source(x, z, t)`` -> target (u, w) at the
@@ -235,6 +243,10 @@ class SPHTank(WaveModel):
         self._t = -cfg.settle_time
         t_end = self._t
         phases = cfg.settle_phases()
+        # mDBC takes over after the first phase: the starting lattice may stand off a wall (a tank length
+        # that is no multiple of dp), and the water's slump into that gap, against ghosts that see the
+        # gap, would push particles through the wall; DBC's continuity stops them
+        boundary_on, self.solver.boundary_on = self.solver.boundary_on, 0
         try:
             self._set_sound_speed(cfg.settle_c0)
             for k, (duration, beta) in enumerate(phases):
@@ -244,8 +256,10 @@ class SPHTank(WaveModel):
                 chunk = max(1, SETTLE_CALL_PARTICLE_STEPS // self.n_particles)
                 while self._t < t_end - 1e-12:
                     self._run(t_end, moving=False, relax=beta, max_steps=chunk)
+                self.solver.boundary_on = boundary_on
         finally:
             self.motion = motion
+            self.solver.boundary_on = boundary_on
             self._set_sound_speed(cfg.c0)
         self.settle_steps = self._steps
         self.max_density_variation = 0.0  # the settle's, at its own sound speed, is not the run's
