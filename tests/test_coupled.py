@@ -102,16 +102,23 @@ GAUGES = (("eta", 1.1), ("g105", 1.05), ("g120", 1.2), ("g135", 1.35))
 
 
 def _stokes_error(model, p):
-    """Per gauge, |z2 - B z1^2| / |B z1^2|: the measured second harmonic against Stokes' bound one
-    locked to the measured first (B = a2 / a^2 of the Biesel amplitude), over the last gauge's window."""
+    """Per gauge, |z2 - z2_ref| / |B z1^2|: the measured second harmonic against what the inflow carries,
+    Stokes' bound harmonic locked to the measured first (B = a2 / a^2 of the Biesel amplitude) plus the
+    uncorrected piston's free one (Madsen 1971: b cos(2 omega t - k2 x) beside a cos(omega t - k x), its
+    phase locked to the measured first harmonic's), over the last gauge's window."""
     a1 = float(theory.biesel_piston(T_SMALL, H_SMALL)) * 0.01
     B = float(theory.stokes_second_order_ratio(2 * a1, T_SMALL, H_SMALL)) / a1
+    b = float(theory.spurious_second_harmonic(2 * a1, T_SMALL, H_SMALL))
+    k = float(theory.wavenumber(T_SMALL, H_SMALL))
+    k2 = float(theory.second_harmonic_wavenumber(T_SMALL, H_SMALL))
     t, v = model.samples()
     t0 = p.steady_window(GAUGES[-1][0]).t_start
     out = []
-    for j in range(len(GAUGES)):
+    for j, (_, x) in enumerate(GAUGES):
         z1, z2 = _harmonics(t, v[:, j], T_SMALL, t0)
-        out.append(abs(z2 - B * z1 ** 2) / abs(B * z1 ** 2))
+        piston_phase = z1 * np.exp(1j * k * x) / abs(z1)
+        ref = B * z1 ** 2 + b * np.exp(-1j * k2 * x) * piston_phase ** 2
+        out.append(abs(z2 - ref) / abs(B * z1 ** 2))
     return np.array(out)
 
 
@@ -169,11 +176,10 @@ def test_window_reflects_little_and_keeps_its_water(regular):
 
 
 def test_second_order_inflow_gives_the_stokes_second_harmonic(regular):
-    """With the bound terms in the inflow (the planner's choice here: a2/a = 13.6 %), the gauges'
-    second harmonic is within 30 % (complex) of Stokes' bound harmonic of the measured first one
-    (measured rms 0.30 at the zone's 32 omega, 0.20 at 4 omega: the stronger zone imposes more of the
-    target's free second harmonic of the uncorrected piston, which this reference lacks; a first-order
-    inflow gave 0.35 at 4 omega, test below)."""
+    """With the bound terms and the piston's free harmonic in the inflow (the planner's choice here:
+    a2/a = 13.6 %), the gauges' second harmonic is within 30 % (complex, of the bound harmonic) of what
+    the inflow carries: Stokes' bound harmonic of the measured first one plus the uncorrected piston's
+    free one (measured rms 0.17 at the zone's 32 omega; against the bound harmonic alone 0.34)."""
     p, model, _, _, _ = regular
     assert p.window.second_order
     err = _stokes_error(model, p)

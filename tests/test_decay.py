@@ -148,7 +148,7 @@ def test_training_numerics_carry_the_wave_further_than_the_solver_defaults():
     from wavegym.scene import load_scene
 
     n = load_scene("training").numerics
-    numerics = {"coefsound": n.coefsound, "alpha": n.alpha, "laminar_nu": n.laminar_nu, "coefh": n.coefh}
+    numerics = {"coefsound": n.coefsound, "alpha": n.alpha, "laminar_nu": n.laminar_nu}
     r = D.run_case(D.training_case(), 0.03, wavelengths=3, steady_cycles=3, numerics=numerics, log=lambda *a: None,
                    cache_dir=False)
     assert r["viscous_decay_per_wavelength_pct"] < 0.1
