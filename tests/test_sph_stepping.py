@@ -150,11 +150,17 @@ def test_a_tank_following_a_sinusoid_keeps_its_piston_on_the_curve():
     assert tank.piston_position == pytest.approx(Sine().position(tank.time), abs=1e-12)
 
 
-def test_pair_once_loop_is_the_gather_to_round_off():
+@pytest.mark.parametrize("size", ["small", "large"])
+def test_pair_once_loop_is_the_gather_to_round_off(size):
+    """Both ways the CPU shares out the pair-once loop: one parallel region with a second set
+    of sums (below cpu.SERIAL_BELOW particles) and the even-then-odd blocks (above it)."""
     from wavegym.sph import cpu
     from wavegym.sph.state import FLUID
 
-    tank = SPHTank(_config(diffusion="fourtakas"), cache_dir=False)
+    cfg = _config(diffusion="fourtakas") if size == "small" else _config(diffusion="fourtakas", length=4.4,
+                                                                          depth=0.12, dp=0.004)
+    tank = SPHTank(cfg, cache_dir=False)
+    assert (tank.n_particles < cpu.SERIAL_BELOW) == (size == "small"), tank.n_particles
     s = tank._snapshot()
     rng = np.random.default_rng(5)
     fluid = s["kind"] == FLUID

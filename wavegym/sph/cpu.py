@@ -7,7 +7,7 @@ serial counting sort, a chunked reduction and a pair loop that visits each pair
 once (:func:`interact`).  At the env's sizes a parallel region costs as much as
 the work it shares out (the threads sleep between regions and waking them takes
 ~50-80 us): the streaming passes run on the calling thread below
-:data:`SERIAL_BELOW` particles and a force evaluation is one parallel region.
+:data:`SERIAL_BELOW` particles, and there a force evaluation is one parallel region.
 
 Neighbour search: a uniform grid of square cells (side h, a reach of two cells
 covers the kernel support 2h).  Particles are counting-sorted by cell id
@@ -55,7 +55,8 @@ CHUNK = 256
 #: runs on the calling thread: it costs a few ns per particle, while waking the sleeping
 #: OpenMP threads for a parallel region costs ~50-80 us (OMP_WAIT_POLICY=PASSIVE); a step
 #: has about ten such passes.  The pair loop, ~200 ns per particle, always runs in parallel.
-SERIAL_BELOW = 65536
+#: Measured on 2 cores: serial passes win at 26 k particles, parallel ones at 52 k.
+SERIAL_BELOW = 32768
 #: the most blocks of columns the pair loop's particles are split into (two alternating sets)
 MAX_BLOCKS = 64
 
@@ -183,41 +184,40 @@ def boundary_densities(P, pid, G, C, B):
 
 @pjit
 def interact(P, G, C, R, R2, cell, blocks, nb, pid, B):
-    """One force evaluation, each pair once (stages.rates_symmetric), in one parallel
-    region: the even blocks of columns add to R, the odd ones to R2, so two blocks
-    that write to the same particles (a block writes to the ``reach`` columns right
-    of it) never write to the same array; R2 is then added to R.  Each parallel
-    region wakes the sleeping threads (~50-80 us), which at the env's 2-20 k
-    particles costs as much as the pairs of a block.  Under mDBC the boundary
-    densities come from their ghosts first (a gather, in parallel)."""
+    """One force evaluation, each pair once (stages.rates_symmetric).  Two blocks of
+    columns next to each other write to the same particles (a block writes to the
+    ``reach`` columns right of it).  Below SERIAL_BELOW particles it is one parallel
+    region: the even blocks add to R, the odd ones to R2, added to R after; each
+    region wakes the sleeping threads (~50-80 us), which at the env's 2-20 k particles
+    costs as much as the pairs of a block.  Above it the even blocks run in parallel,
+    then the odd ones, all adding to R (no second set to clear and add).  Under mDBC
+    the boundary densities come from their ghosts first (a gather, in parallel)."""
     n = P.x.shape[0]
     if B.on:
         for c in prange(n_chunks(n)):
             boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
+    ncz = G.ncz
     if n < SERIAL_BELOW:
         equation_of_state_over(0, n, 1, P, C)
         clear_rates_over(0, n, 1, P, C, R)
         _clear_odd(0, n, R2)
-    else:
-        for c in prange(n_chunks(n)):
-            lo = c * CHUNK
-            hi = min(n, (c + 1) * CHUNK)
-            equation_of_state_over(lo, hi, 1, P, C)
-            clear_rates_over(lo, hi, 1, P, C, R)
-            _clear_odd(lo, hi, R2)
-    ncz = G.ncz
-    for j in prange(nb):
-        lo = G.cell_start[blocks[j] * ncz]
-        hi = G.cell_start[blocks[j + 1] * ncz]
-        if j % 2 == 0:
-            rates_symmetric_over(lo, hi, 1, P, G, C, R, cell)
-        else:
-            rates_symmetric_over(lo, hi, 1, P, G, C, R2, cell)
-    if n < SERIAL_BELOW:
+        for j in prange(nb):
+            lo = G.cell_start[blocks[j] * ncz]
+            hi = G.cell_start[blocks[j + 1] * ncz]
+            if j % 2 == 0:
+                rates_symmetric_over(lo, hi, 1, P, G, C, R, cell)
+            else:
+                rates_symmetric_over(lo, hi, 1, P, G, C, R2, cell)
         _add_odd(0, n, R, R2)
-    else:
-        for c in prange(n_chunks(n)):
-            _add_odd(c * CHUNK, min(n, (c + 1) * CHUNK), R, R2)
+        return
+    for c in prange(n_chunks(n)):
+        equation_of_state_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C)
+        clear_rates_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C, R)
+    for parity in range(2):
+        for k in prange((nb - parity + 1) // 2):
+            j = 2 * k + parity
+            rates_symmetric_over(G.cell_start[blocks[j] * ncz], G.cell_start[blocks[j + 1] * ncz], 1, P, G, C, R,
+                                 cell)
 
 
 @pjit
