@@ -288,24 +288,25 @@ def pressure_at(xp, zp, P, G, C, out):
 # --------------------------------------------------------------------------
 # reductions
 # --------------------------------------------------------------------------
+@jit
+def _limits_of_chunk(c, n, P, R, C, out):
+    amax, vmax, dmax, bad = limits_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C)
+    out[c, 0] = amax
+    out[c, 1] = vmax
+    out[c, 2] = dmax
+    out[c, 3] = bad
+
+
 @pjit
 def step_limits(P, R, C, out):
     """out[c] = (max |a|^2, max mu, max |rho/rho0 - 1| over fluid, NaN count) of chunk c."""
     n = P.x.shape[0]
     if n < SERIAL_BELOW:  # chunk by chunk on this thread: the same maxima
         for c in range(n_chunks(n)):
-            amax, vmax, dmax, bad = limits_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C)
-            out[c, 0] = amax
-            out[c, 1] = vmax
-            out[c, 2] = dmax
-            out[c, 3] = bad
+            _limits_of_chunk(c, n, P, R, C, out)
         return
     for c in prange(n_chunks(n)):
-        amax, vmax, dmax, bad = limits_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C)
-        out[c, 0] = amax
-        out[c, 1] = vmax
-        out[c, 2] = dmax
-        out[c, 3] = bad
+        _limits_of_chunk(c, n, P, R, C, out)
 
 
 @jit
@@ -517,7 +518,7 @@ def _stale_with_imports(*kernels) -> None:
 _stale_with_imports(cell_ids, counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
                     boundary_densities, ghosts, shift, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
-                    fluid_fraction_column, pressure_at, step_limits, leaked_count, relax)
+                    fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax)
 
 
 # --------------------------------------------------------------------------
