@@ -28,6 +28,16 @@ from .state import FLUID, FOURTAKAS, NO_DIFFUSION, PISTON
 #: mDBC: below this Shepard sum at the ghost node there is too little fluid to interpolate
 #: (above the water, a splash near a wall): the boundary particle keeps its continuity density
 MDBC_SHEPARD_MIN = 0.1
+
+
+def neighbour_window(xi, zi, G):
+    """The cells around (xi, zi) that hold its neighbours: columns cx_lo <= ccx < cx_hi and,
+    in each column, rows z_lo..z_hi (one contiguous index range of the sorted particles).
+    A position off the grid is clamped into it."""
+    reach = G.reach
+    cx = min(max(int((xi - G.xmin) * G.inv_cell), 0), G.ncx - 1)
+    cz = min(max(int((zi - G.zmin) * G.inv_cell), 0), G.ncz - 1)
+    return max(cx - reach, 0), min(cx + reach + 1, G.ncx), max(cz - reach, 0), min(cz + reach, G.ncz - 1)
 #: mDBC: below this determinant (dimensionless, 1 in a full support) of the ghost's first-order
 #: system the Shepard value is taken instead
 MDBC_DET_MIN = 1e-3
@@ -71,6 +81,7 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
     viscous_rate = compile(K.viscous_rate)
     viscosity = compile(K.monaghan_viscosity)
     laminar = compile(K.laminar_viscosity)
+    window = compile(neighbour_window)
 
     def cell_of(xi, zi, G):
         """(cell id, 1 if (xi, zi) is off the grid or NaN else 0); an off-grid
@@ -119,7 +130,6 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
         kind = P.kind
         cell_start = G.cell_start
         ncz = G.ncz
-        reach = G.reach
         mass = C.mass
         h = C.h
         alpha = C.alpha
@@ -142,12 +152,9 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
             saz = 0.0
             sdr = 0.0
             vmax = 0.0
-            cx = min(max(int((xa - G.xmin) * G.inv_cell), 0), G.ncx - 1)
-            cz = min(max(int((za - G.zmin) * G.inv_cell), 0), ncz - 1)
-            z_lo = max(cz - reach, 0)
-            z_hi = min(cz + reach, ncz - 1)
+            cx_lo, cx_hi, z_lo, z_hi = window(xa, za, G)
             fluid_a = kind[a] == FLUID
-            for ccx in range(max(cx - reach, 0), min(cx + reach + 1, G.ncx)):
+            for ccx in range(cx_lo, cx_hi):
                 base = ccx * ncz
                 b0 = cell_start[base + z_lo]
                 b1 = cell_start[base + z_hi + 1]
@@ -521,6 +528,7 @@ def build_boundary(compile, compile_stage=None):
     compile_stage = compile_stage or compile
     w_kernel = compile(K.wendland_w)
     grad_factor = compile(K.wendland_grad_factor)
+    window = compile(neighbour_window)
 
     def boundary_densities(lo, hi, stride, P, pid, G, C, B):
         """Every boundary particle's density from its ghost node g (English et al. 2022, mDBC): the
@@ -540,7 +548,6 @@ def build_boundary(compile, compile_stage=None):
         rho = P.rho
         kind = P.kind
         ncz = G.ncz
-        reach = G.reach
         mass = C.mass
         h_inv = 1.0 / C.h
         r_max2 = 4.0 * C.h * C.h
@@ -571,11 +578,8 @@ def build_boundary(compile, compile_stage=None):
             b2 = 0.0
             su = 0.0
             sw = 0.0
-            cx = min(max(int((gx - G.xmin) * G.inv_cell), 0), G.ncx - 1)
-            cz = min(max(int((gz - G.zmin) * G.inv_cell), 0), ncz - 1)
-            z_lo = max(cz - reach, 0)
-            z_hi = min(cz + reach, ncz - 1)
-            for ccx in range(max(cx - reach, 0), min(cx + reach + 1, G.ncx)):
+            cx_lo, cx_hi, z_lo, z_hi = window(gx, gz, G)
+            for ccx in range(cx_lo, cx_hi):
                 base = ccx * ncz
                 for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
                     if kind[b] != FLUID:
@@ -636,6 +640,7 @@ def build_shifting(compile, compile_stage=None):
     ``shift_apply(lo, hi, stride, P, S)``, S a :class:`~wavegym.sph.state.Shifting`."""
     compile_stage = compile_stage or compile
     grad_factor = compile(K.wendland_grad_factor)
+    window = compile(neighbour_window)
 
     def shift_of(lo, hi, stride, P, G, C, S):
         """Each fluid particle's shift dr = -A h |u| dt grad C (Lind et al. 2012; the coefficient of
@@ -646,7 +651,6 @@ def build_shifting(compile, compile_stage=None):
         x = P.x
         z = P.z
         ncz = G.ncz
-        reach = G.reach
         h_inv = 1.0 / C.h
         r_max2 = 4.0 * C.h * C.h
         k = S.coef * C.h * S.dt
@@ -660,11 +664,8 @@ def build_shifting(compile, compile_stage=None):
             gx = 0.0
             gz = 0.0
             div = 0.0
-            cx = min(max(int((xa - G.xmin) * G.inv_cell), 0), G.ncx - 1)
-            cz = min(max(int((za - G.zmin) * G.inv_cell), 0), ncz - 1)
-            z_lo = max(cz - reach, 0)
-            z_hi = min(cz + reach, ncz - 1)
-            for ccx in range(max(cx - reach, 0), min(cx + reach + 1, G.ncx)):
+            cx_lo, cx_hi, z_lo, z_hi = window(xa, za, G)
+            for ccx in range(cx_lo, cx_hi):
                 base = ccx * ncz
                 for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
                     dx = xa - x[b]
