@@ -63,8 +63,12 @@ class SPHConfig:
     min_dt_fraction: float = 1e-3
     #: the piston may move this far (m) either way from rest; sizes the grid
     piston_travel: float = 0.25
-    #: rebuild the neighbour cells / reorder particles every this many steps
+    #: rebuild the neighbour cells / reorder particles every this many steps (without a neighbour list)
     sort_every: int = 1
+    #: the CPU's pair loop lists each particle's neighbours out to (2 + neighbour_skin) h and keeps the
+    #: list (and the sort) until some particle has moved neighbour_skin h / 2: the same pairs, fewer
+    #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step)
+    neighbour_skin: float = 0.25
     #: a coupled window's generation zone [0, relaxation_length] behind the piston (0: none): fluid
     #: velocities relaxed toward targets the tank's ``relaxation_source`` gives, at up to
     #: relaxation_rate (1/s), refreshed every relaxation_refresh s (wavegym.models.coupled)
@@ -100,6 +104,7 @@ class SPHConfig:
         need(self.settle_beta >= 0, "settle_beta", "must be >= 0")
         need(self.piston_travel > 0, "piston_travel", "must be > 0")
         need(self.sort_every >= 1, "sort_every", "must be >= 1")
+        need(0 <= self.neighbour_skin <= 1, "neighbour_skin", "must be in [0, 1] (a fraction of h)")
         need(self.relaxation_length >= 0 and self.relaxation_rate >= 0 and self.relaxation_refresh > 0,
              "relaxation_length", "relaxation_length and relaxation_rate must be >= 0, relaxation_refresh > 0")
         need(self.relaxation_length + self.damping_length < self.length, "relaxation_length",

@@ -27,7 +27,7 @@ from ..fingerprint import source_fingerprint
 from . import stages, stepping
 from .solver import FLOAT_STATE, Kernels, Solver
 from .state import Boundary, Rates, Shifting, Step
-from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
+from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
 # inlined into them; the stages themselves are called, not inlined, from the
@@ -42,6 +42,8 @@ _stage = dict(inline="never", error_model="numpy")
  corrector_over, verlet_kick_drift_over, verlet_kick_over, fluid_fraction_over, pressure_at_point,
  leaked_over, relax_over) = stages.build(nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
 
+pairs_listed_over, rates_listed_over = stages.build_listed(nb.njit(inline="always"), nb.njit(**_stage),
+                                                         nb.njit(fastmath=True, **_stage))
 boundary_densities_over = stages.build_boundary(nb.njit(inline="always"), nb.njit(**_stage))
 shift_of_over, shift_apply_over = stages.build_shifting(nb.njit(inline="always"), nb.njit(**_stage))
 
@@ -182,8 +184,107 @@ def boundary_densities(P, pid, G, C, B):
         boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
 
 
+class Neighbours(NamedTuple):
+    """The pair-once loop's neighbour list, kept over steps (``skin`` > 0): every pair of the
+    sort closer than 2h + skin, rebuilt (with a sort) once some particle has moved skin / 2
+    since the last build, so that no pair within 2h is ever missing."""
+
+    #: start[a]:start[a + 1] is particle a's run of pairs (int64, n + 1)
+    start: object
+    #: the other particle of each pair (uint32, the capacity)
+    pairs: object
+    #: the positions at the build
+    xb: object
+    zb: object
+    #: the largest squared move of each chunk since the build (scratch)
+    moved: object
+    #: listed[0] = 1 while the list holds the pairs of the particles' present order
+    listed: object
+    #: (2h + skin)^2 and (skin / 2)^2; on = 0: no list (a sort every sort_every steps, cells searched)
+    r_list2: float
+    half_skin2: float
+    on: int
+
+
+@jit
+def _moved_of_chunk(c, n, P, N):
+    m = 0.0
+    for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+        dx = P.x[i] - N.xb[i]
+        dz = P.z[i] - N.zb[i]
+        d2 = dx * dx + dz * dz
+        if not d2 <= m:  # NaN counts as a move: the sort then finds the particle off the grid
+            m = d2
+    N.moved[c] = m
+
+
 @pjit
-def interact(P, G, C, R, R2, cell, blocks, nb, pid, B):
+def moved_most(P, N):
+    """The largest squared distance any particle has moved since the list was built (NaN if any is NaN)."""
+    n = P.x.shape[0]
+    if n < SERIAL_BELOW:
+        for c in range(n_chunks(n)):
+            _moved_of_chunk(c, n, P, N)
+    else:
+        for c in prange(n_chunks(n)):
+            _moved_of_chunk(c, n, P, N)
+    m = 0.0
+    for c in range(n_chunks(n)):
+        if not N.moved[c] <= m:
+            m = N.moved[c]
+    return m
+
+
+@jit
+def _pairs_of_chunk(c, n, P, G, cell, N, fill):
+    pairs_listed_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, G, cell, N.r_list2, N.start, N.pairs, fill)
+
+
+@pjit
+def build_neighbours(P, G, cell, N):
+    """The list of the present sort: counted, summed, filled (each particle's pairs are its own:
+    no thread writes another's).  Returns 0, or the pairs it needs where they do not fit (the
+    list is then left invalid)."""
+    n = P.x.shape[0]
+    N.listed[0] = 0
+    if n < SERIAL_BELOW:
+        for c in range(n_chunks(n)):
+            _pairs_of_chunk(c, n, P, G, cell, N, 0)
+    else:
+        for c in prange(n_chunks(n)):
+            _pairs_of_chunk(c, n, P, G, cell, N, 0)
+    start = N.start
+    start[0] = 0
+    for a in range(n):
+        start[a + 1] += start[a]
+    if start[n] > N.pairs.shape[0]:
+        return start[n]
+    if n < SERIAL_BELOW:
+        for c in range(n_chunks(n)):
+            _pairs_of_chunk(c, n, P, G, cell, N, 1)
+            for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+                N.xb[i] = P.x[i]
+                N.zb[i] = P.z[i]
+    else:
+        for c in prange(n_chunks(n)):
+            _pairs_of_chunk(c, n, P, G, cell, N, 1)
+            for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+                N.xb[i] = P.x[i]
+                N.zb[i] = P.z[i]
+    N.listed[0] = 1
+    return 0
+
+
+@jit
+def _pair_block(lo, hi, P, G, C, R, cell, N, listed):
+    if listed:
+        rates_listed_over(lo, hi, 1, P, C, R, N.start, N.pairs)
+    else:
+        rates_symmetric_over(lo, hi, 1, P, G, C, R, cell)
+
+
+@pjit
+def interact(P, G, C, R, R2, cell, blocks, nb, pid, B, N):
     """One force evaluation, each pair once (stages.rates_symmetric).  Two blocks of
     columns next to each other write to the same particles (a block writes to the
     ``reach`` columns right of it).  Below SERIAL_BELOW particles it is one parallel
@@ -191,8 +292,10 @@ def interact(P, G, C, R, R2, cell, blocks, nb, pid, B):
     region wakes the sleeping threads (~50-80 us), which at the env's 2-20 k particles
     costs as much as the pairs of a block.  Above it the even blocks run in parallel,
     then the odd ones, all adding to R (no second set to clear and add).  Under mDBC
-    the boundary densities come from their ghosts first (a gather, in parallel)."""
+    the boundary densities come from their ghosts first (a gather, in parallel).  The
+    pairs come from the neighbour list N where it is valid, else from the cells."""
     n = P.x.shape[0]
+    listed = N.on and N.listed[0] == 1
     if B.on:
         for c in prange(n_chunks(n)):
             boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
@@ -205,9 +308,9 @@ def interact(P, G, C, R, R2, cell, blocks, nb, pid, B):
             lo = G.cell_start[blocks[j] * ncz]
             hi = G.cell_start[blocks[j + 1] * ncz]
             if j % 2 == 0:
-                rates_symmetric_over(lo, hi, 1, P, G, C, R, cell)
+                _pair_block(lo, hi, P, G, C, R, cell, N, listed)
             else:
-                rates_symmetric_over(lo, hi, 1, P, G, C, R2, cell)
+                _pair_block(lo, hi, P, G, C, R2, cell, N, listed)
         _add_odd(0, n, R, R2)
         return
     for c in prange(n_chunks(n)):
@@ -216,8 +319,7 @@ def interact(P, G, C, R, R2, cell, blocks, nb, pid, B):
     for parity in range(2):
         for k in prange((nb - parity + 1) // 2):
             j = 2 * k + parity
-            rates_symmetric_over(G.cell_start[blocks[j] * ncz], G.cell_start[blocks[j + 1] * ncz], 1, P, G, C, R,
-                                 cell)
+            _pair_block(G.cell_start[blocks[j] * ncz], G.cell_start[blocks[j + 1] * ncz], P, G, C, R, cell, N, listed)
 
 
 @pjit
@@ -342,6 +444,8 @@ class CpuArrays(NamedTuple):
     B: object
     #: shifting's scratch and coefficient (its dt is set per step)
     Sh: object
+    #: the neighbour list (N.on = 0: none)
+    N: object
 
 
 @jit
@@ -415,7 +519,7 @@ def ghosts(W, piston_u):
 @jit
 def evaluate(W, piston_u):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
-    interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u))
+    interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u), W.N)
     lim = W.limits
     step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
@@ -456,8 +560,18 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
     evals = 0
     done = 0
     dt_last = 0.0
+    N = W.N
     while t < t_target - 1e-12 and done < max_steps:
-        if steps % L.sort_every == 0:
+        if N.on:  # sort and list again once a particle may have come within 2h of one not listed
+            if N.listed[0] == 0 or not moved_most(W.P, N) <= N.half_skin2:
+                outside = sort_all(W)
+                if outside:
+                    return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
+                need = build_neighbours(W.P, W.G, W.cell, N)
+                if need:
+                    return RunResult(NEIGHBOURS_FULL, float(need), t, steps, piston_x, dt_last, dmax_seen, evals,
+                                     done)
+        elif steps % L.sort_every == 0:
             outside = sort_all(W)
             if outside:
                 return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -484,12 +598,12 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             u1 = 0.0
         if L.symplectic:
             predictor(W.P, W.R, W.S0, W.C, Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, uh))  # limits not needed
+            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, uh), W.N)  # limits not needed
             evals += 1
             corrector(W.P, W.R, W.S0, W.C, Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
         else:
             verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, u1))  # limits not needed
+            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, u1), W.N)  # limits not needed
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
@@ -515,7 +629,8 @@ def _stale_with_imports(*kernels) -> None:
             cache_file._source_stamp = (cache_file._source_stamp, sources)
 
 
-_stale_with_imports(cell_ids, counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
+_stale_with_imports(_moved_of_chunk, moved_most, _pairs_of_chunk, build_neighbours, _pair_block, cell_ids,
+                    counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
                     boundary_densities, ghosts, shift, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax)
@@ -544,6 +659,23 @@ class CpuSolver(Solver):
         self._kscratch = np.empty(n, np.int8)
         self._limits = np.zeros((max(1, n_chunks(n)), 4))
         self._odd = Rates(*(np.zeros(n, self.rate_dtype) for _ in range(4)))
+        self._neighbours = Neighbours(np.zeros(n + 1, np.int64), np.zeros(0, np.uint32), np.zeros(0), np.zeros(0),
+                                      np.zeros(max(1, n_chunks(n))), np.zeros(1, np.int64), 0.0, 0.0, 0)
+
+    def set_neighbour_skin(self, skin: float) -> None:
+        """Keep the pair loop's neighbours in a list over steps, out to 2h + skin (m); 0: search the
+        cells after every sort.  Storage for the pairs of a particle in full support, grown when a build needs more."""
+        N = self._neighbours
+        if skin <= 0.0:
+            self._neighbours = N._replace(on=0, pairs=np.zeros(0, np.uint32), xb=np.zeros(0), zb=np.zeros(0))
+            return
+        C = self.constants
+        reach = 2.0 * C.h + skin
+        per_particle = 0.5 * np.pi * reach * reach * C.rho0 / C.mass  # half a disc of particles dp^2 apart
+        self._neighbours = N._replace(pairs=np.zeros(int(self.n * (per_particle + 4)), np.uint32),
+                                      xb=np.zeros(self.n), zb=np.zeros(self.n), r_list2=float(reach * reach),
+                                      half_skin2=float(0.25 * skin * skin), on=1)
+        N.listed[0] = 0
 
     def _place(self, host: np.ndarray, dtype) -> np.ndarray:
         return np.array(host, dtype=dtype)
@@ -552,6 +684,7 @@ class CpuSolver(Solver):
         return kernel(*args)
 
     def sort(self, defer: bool = False) -> int:
+        self._neighbours.listed[0] = 0  # the list holds indices of the order before
         G = self.grid()
         outside = cell_ids(self.x, self.z, G, self.cid)
         if outside:
@@ -576,15 +709,32 @@ class CpuSolver(Solver):
         """One force evaluation from Python (mDBC's ghosts with the piston at rest: the stepping loop is
         run_steps, which gives them its velocity)."""
         interact(self.state(), self.grid(), self.constants, self.rates(), self._odd, self.cell, self._blocks,
-                 self._nblocks[0], self.pid, self.boundary())
+                 self._nblocks[0], self.pid, self.boundary(), self._neighbours)
 
     def arrays(self) -> CpuArrays:
         return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
-                         self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting())
+                         self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting(),
+                         self._neighbours)
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
-        return run_steps(self.arrays(), L, T, float(t), float(t_target), int(steps), float(piston_x), int(max_steps))
+        done = evals = 0
+        dmax = 0.0
+        while True:
+            r = run_steps(self.arrays(), L, T, float(t), float(t_target), int(steps), float(piston_x),
+                          int(max_steps - done))
+            done += r.done
+            evals += r.evaluations
+            dmax = max(dmax, r.max_density)
+            if r.status != NEIGHBOURS_FULL:
+                return r._replace(done=done, evaluations=evals, max_density=dmax)
+            # more room for pairs, then on from the step that asked (nothing moved in it but the sort)
+            self._neighbours = self._neighbours._replace(pairs=np.zeros(int(1.25 * r.value), np.uint32))
+            t, steps, piston_x = r.t, r.steps, r.piston_x
+
+    def write(self, state: dict) -> None:
+        super().write(state)
+        self._neighbours.listed[0] = 0
 
     def limits(self):
         step_limits(self.state(), self.rates(), self.constants, self._limits)
@@ -601,6 +751,7 @@ class CpuSolver(Solver):
         a[:] = values
 
     def _scratch(self) -> list:
+        N = self._neighbours
         return [self.cid, self.cell, self._blocks, self._nblocks, self.perm, self.cell_start, self._cursor,
-                self._iscratch, self._kscratch, self._limits, *self._odd]
+                self._iscratch, self._kscratch, self._limits, *self._odd, N.start, N.pairs, N.xb, N.zb, N.moved]
 

@@ -105,6 +105,10 @@ class Solver:
         self.boundary_on = 1
         self.boundary_slip = int(slip)
 
+    def set_neighbour_skin(self, skin: float) -> None:
+        """Let the pair loop keep its neighbours over steps out to 2h + skin (m).  A backend that
+        searches the cells every step (the CUDA twin) ignores it: the pairs are the same."""
+
     def shifting(self) -> Shifting:
         return Shifting(self.shift_dx, self.shift_dz, float(self.shift_coef), 0.0, float(self.shift_surface))
 

@@ -38,6 +38,61 @@ def neighbour_window(xi, zi, G):
     cx = min(max(int((xi - G.xmin) * G.inv_cell), 0), G.ncx - 1)
     cz = min(max(int((zi - G.zmin) * G.inv_cell), 0), G.ncz - 1)
     return max(cx - reach, 0), min(cx + reach + 1, G.ncx), max(cz - reach, 0), min(cz + reach, G.ncz - 1)
+def symmetric_window(a, cell, G):
+    """The cells whose particles pair with particle a in the pair-once loop: columns cx <= ccx < cx_hi
+    (its own and the ``reach`` to its right), rows z_lo..z_hi in each; in its own column only the
+    particles after a.  ``cell[a]`` is the cell a was sorted into, so every pair is met from exactly
+    one side however the particles moved since the sort."""
+    ncz = G.ncz
+    cx = cell[a] // ncz
+    cz = cell[a] - cx * ncz
+    return cx, min(cx + G.reach + 1, G.ncx), max(cz - G.reach, 0), min(cz + G.reach, ncz - 1)
+
+
+def diffusion_factors(C):
+    """(2 delta h c0, rho0 g / c0^2): the density diffusion's factor (0 without diffusion) and the
+    hydrostatic density gradient Fourtakas et al. (2019) subtract (0 for Molteni & Colagrossi)."""
+    dif = 2.0 * C.delta * C.h * C.c0 if C.diffusion != NO_DIFFUSION else 0.0
+    hyd = C.rho0 * C.g / (C.c0 * C.c0) if C.diffusion == FOURTAKAS else 0.0
+    return dif, hyd
+
+
+def _pair_once(compile):
+    """The terms of one pair for the pair-once loops, compiled with ``compile`` (inlined)."""
+    grad_factor = compile(K.wendland_grad_factor)
+    viscous_rate = compile(K.viscous_rate)
+    viscosity = compile(K.monaghan_viscosity)
+    laminar = compile(K.laminar_viscosity)
+
+    def pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2, dif, hyd):
+        """Pair (a, b) at r2 < 4 h^2, a's values given: b's terms are added to R[b], a's returned as
+        (ax, az, drho, -mu).  The pair forces are equal and opposite, continuity is the same sum both
+        ways, the density diffusion between fluid particles changes sign; fa, fb are 1 for fluid and 0
+        for a wall (whose momentum follows its own rules)."""
+        F = grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
+        du = ua - P.u[b]
+        dw = wa - P.w[b]
+        dot_ur = du * dx + dw * dz
+        rb = P.rho[b]
+        ib = P.inv_rho[b]
+        mF = C.mass * F
+        # continuity m_b u_ab.gradW, plus 2 delta h c0 (rho_a - rho_b - hydrostatic) F V_b
+        diff = dif * fa * fb * (ra - rb - hyd * (P.z[b] - za))
+        R.drho[b] += mF * (dot_ur - diff * ia)
+        # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho, plus Pi_ab
+        mu = viscous_rate(dot_ur, r2, C.h, eta2)
+        pterm = pra * ib + P.p_rho[b] * ia + viscosity(mu, 0.5 * (ca + P.csound[b]), 0.5 * (ra + rb), C.alpha)
+        coef = -mF * pterm
+        # laminar viscosity (symmetric in a and b), 0 when switched off
+        lam = C.mass * laminar(F, r2, eta2, C.nu, ra + rb)
+        R.ax[b] -= fb * (coef * dx + lam * du)
+        R.az[b] -= fb * (coef * dz + lam * dw)
+        R.visc_max[b] = max(R.visc_max[b], -fb * mu)
+        return fa * (coef * dx + lam * du), fa * (coef * dz + lam * dw), mF * (dot_ur + diff * ib), -fa * mu
+
+    return compile(pair)
+
+
 #: mDBC: below this determinant (dimensionless, 1 in a full support) of the ghost's first-order
 #: system the Shepard value is taken instead
 MDBC_DET_MIN = 1e-3
@@ -82,6 +137,9 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
     viscosity = compile(K.monaghan_viscosity)
     laminar = compile(K.laminar_viscosity)
     window = compile(neighbour_window)
+    pair = _pair_once(compile)
+    sym_window = compile(symmetric_window)
+    diffusion_factors_of = compile(diffusion_factors)
 
     def cell_of(xi, zi, G):
         """(cell id, 1 if (xi, zi) is off the grid or NaN else 0); an off-grid
@@ -136,9 +194,8 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
         h_inv = 1.0 / h
         eta2 = 0.01 * h * h
         r_max2 = 4.0 * h * h
-        dif = 2.0 * C.delta * h * C.c0 if C.diffusion != NO_DIFFUSION else 0.0
         # Fourtakas: subtract the hydrostatic density difference rho0 g (z_b - z_a) / c0^2
-        hyd = C.rho0 * C.g / (C.c0 * C.c0) if C.diffusion == FOURTAKAS else 0.0
+        dif, hyd = diffusion_factors_of(C)
         for a in range(lo, hi, stride):
             xa = x[a]
             za = z[a]
@@ -216,32 +273,24 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
         at once (the CPU runs blocks of columns in two alternating sets), and the sums
         must start from :func:`clear_rates`.  A particle's cell is the one it was
         sorted into (``cell``), so that every pair is met from exactly one side
-        however the particles moved since the sort.  Indices are unsigned: an index
-        that cannot be negative needs no wrap-around test per load."""
+        however the particles moved since the sort (:func:`symmetric_window`); the
+        pair's terms are :func:`_pair_once`'s.  Indices are unsigned: an index that
+        cannot be negative needs no wrap-around test per load."""
         x = P.x
         z = P.z
         u = P.u
         w = P.w
         rho = P.rho
         p_rho = P.p_rho
-        csound = P.csound
         inv_rho = P.inv_rho
+        csound = P.csound
         kind = P.kind
         cell_start = G.cell_start
-        ax = R.ax
-        az = R.az
-        drho = R.drho
-        visc = R.visc_max
         ncz = G.ncz
-        reach = G.reach
-        mass = C.mass
-        h = C.h
-        alpha = C.alpha
-        h_inv = 1.0 / h
-        eta2 = 0.01 * h * h
-        r_max2 = 4.0 * h * h
-        dif = 2.0 * C.delta * h * C.c0 if C.diffusion != NO_DIFFUSION else 0.0
-        hyd = C.rho0 * C.g / (C.c0 * C.c0) if C.diffusion == FOURTAKAS else 0.0
+        h_inv = 1.0 / C.h
+        eta2 = 0.01 * C.h * C.h
+        r_max2 = 4.0 * C.h * C.h
+        dif, hyd = diffusion_factors_of(C)
         for a in range(lo, hi, stride):
             xa = x[a]
             za = z[a]
@@ -256,11 +305,8 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
             saz = 0.0
             sdr = 0.0
             vmax = 0.0
-            cx = cell[a] // ncz
-            cz = cell[a] - cx * ncz
-            z_lo = max(cz - reach, 0)
-            z_hi = min(cz + reach, ncz - 1)
-            for ccx in range(cx, min(cx + reach + 1, G.ncx)):
+            cx, cx_hi, z_lo, z_hi = sym_window(a, cell, G)
+            for ccx in range(cx, cx_hi):
                 base = ccx * ncz
                 b0 = uint64(a + 1) if ccx == cx else uint64(cell_start[base + z_lo])
                 b1 = uint64(cell_start[base + z_hi + 1])
@@ -273,33 +319,16 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
                     fb = 1.0 if kind[b] == FLUID else 0.0
                     if fa + fb == 0.0:
                         continue  # wall-wall: nothing
-                    F = grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
-                    dot_ur = (ua - u[b]) * dx + (wa - w[b]) * dz
-                    rb = rho[b]
-                    ib = inv_rho[b]
-                    mF = mass * F
-                    # continuity, both ways; the diffusion between fluid particles, antisymmetric
-                    diff = dif * fa * fb * (ra - rb - hyd * (z[b] - za))
-                    sdr += mF * (dot_ur + diff * ib)
-                    drho[b] += mF * (dot_ur - diff * ia)
-                    mu = viscous_rate(dot_ur, r2, h, eta2)
-                    pterm = pra * ib + p_rho[b] * ia + viscosity(mu, 0.5 * (ca + csound[b]), 0.5 * (ra + rb), alpha)
-                    coef = -mF * pterm
-                    # laminar viscosity (symmetric in a and b), 0 when switched off
-                    lam = mass * laminar(F, r2, eta2, C.nu, ra + rb)
-                    du = ua - u[b]
-                    dw = wa - w[b]
-                    # momentum of fluid particles only (the walls' move by their own rules)
-                    sax += fa * (coef * dx + lam * du)
-                    saz += fa * (coef * dz + lam * dw)
-                    ax[b] -= fb * (coef * dx + lam * du)
-                    az[b] -= fb * (coef * dz + lam * dw)
-                    vmax = max(vmax, -fa * mu)
-                    visc[b] = max(visc[b], -fb * mu)
-            drho[a] += sdr
-            ax[a] += sax
-            az[a] += saz
-            visc[a] = max(visc[a], vmax)
+                    dax, daz, ddr, dmu = pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv,
+                                              eta2, dif, hyd)
+                    sax += dax
+                    saz += daz
+                    sdr += ddr
+                    vmax = max(vmax, dmu)
+            R.drho[a] += sdr
+            R.ax[a] += sax
+            R.az[a] += saz
+            R.visc_max[a] = max(R.visc_max[a], vmax)
 
     def step_limits(lo, hi, stride, P, R, C):
         """The step's limits over particles lo, lo + stride, ... < hi: (max |a|^2 of fluid,
@@ -519,6 +548,99 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
                   compile_pair(rates_symmetric),
                   *(compile_stage(f) for f in (step_limits, predictor, corrector, verlet_kick_drift, verlet_kick,
                                                fluid_fraction, pressure_at, leaked, relax)))
+
+
+def build_listed(compile, compile_stage=None, compile_pair=None):
+    """The pair-once loop over a neighbour list kept over several steps (the CPU's), compiled for a
+    backend: ``pairs_listed(lo, hi, stride, P, G, cell, r_list2, start, nbr, fill)`` builds it and
+    ``rates_listed(lo, hi, stride, P, C, R, start, nbr)`` is :func:`rates_symmetric` over it."""
+    compile_stage = compile_stage or compile
+    compile_pair = compile_pair or compile_stage
+    pair = _pair_once(compile)
+    sym_window = compile(symmetric_window)
+    diffusion_factors_of = compile(diffusion_factors)
+
+    def pairs_listed(lo, hi, stride, P, G, cell, r_list2, start, nbr, fill):
+        """The pairs of :func:`rates_symmetric` closer than sqrt(r_list2) (wall-wall pairs left out), in
+        the order it meets them: fill = 0 counts particle a's into start[a + 1]; fill = 1 writes them to
+        nbr[start[a]:start[a + 1]] (start then holds the running sums of the counts)."""
+        x = P.x
+        z = P.z
+        kind = P.kind
+        cell_start = G.cell_start
+        ncz = G.ncz
+        for a in range(lo, hi, stride):
+            xa = x[a]
+            za = z[a]
+            wall_a = kind[a] != FLUID
+            k = start[a] if fill else 0
+            cx, cx_hi, z_lo, z_hi = sym_window(a, cell, G)
+            for ccx in range(cx, cx_hi):
+                base = ccx * ncz
+                b0 = uint64(a + 1) if ccx == cx else uint64(cell_start[base + z_lo])
+                b1 = uint64(cell_start[base + z_hi + 1])
+                for b in range(b0, b1):
+                    dx = xa - x[b]
+                    dz = za - z[b]
+                    if dx * dx + dz * dz >= r_list2 or (wall_a and kind[b] != FLUID):
+                        continue
+                    if fill:
+                        nbr[k] = b
+                    k += 1
+            if not fill:
+                start[a + 1] = k
+
+    def rates_listed(lo, hi, stride, P, C, R, start, nbr):
+        """:func:`rates_symmetric` over the pairs of :func:`pairs_listed`: the same pairs, in the same
+        order, wherever they are within 2h.  The same thread rule (blocks of columns of the sort the
+        list was built on) and the same start from :func:`clear_rates`."""
+        x = P.x
+        z = P.z
+        u = P.u
+        w = P.w
+        rho = P.rho
+        p_rho = P.p_rho
+        inv_rho = P.inv_rho
+        csound = P.csound
+        kind = P.kind
+        h_inv = 1.0 / C.h
+        eta2 = 0.01 * C.h * C.h
+        r_max2 = 4.0 * C.h * C.h
+        dif, hyd = diffusion_factors_of(C)
+        for a in range(lo, hi, stride):
+            xa = x[a]
+            za = z[a]
+            ua = u[a]
+            wa = w[a]
+            ra = rho[a]
+            pra = p_rho[a]
+            ia = inv_rho[a]
+            ca = float(csound[a])
+            fa = 1.0 if kind[a] == FLUID else 0.0
+            sax = 0.0
+            saz = 0.0
+            sdr = 0.0
+            vmax = 0.0
+            for k in range(uint64(start[a]), uint64(start[a + 1])):
+                b = uint64(nbr[k])
+                dx = xa - x[b]
+                dz = za - z[b]
+                r2 = dx * dx + dz * dz
+                if r2 >= r_max2:
+                    continue
+                fb = 1.0 if kind[b] == FLUID else 0.0
+                dax, daz, ddr, dmu = pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2,
+                                          dif, hyd)
+                sax += dax
+                saz += daz
+                sdr += ddr
+                vmax = max(vmax, dmu)
+            R.drho[a] += sdr
+            R.ax[a] += sax
+            R.az[a] += saz
+            R.visc_max[a] = max(R.visc_max[a], vmax)
+
+    return compile_stage(pairs_listed), compile_pair(rates_listed)
 
 
 def build_boundary(compile, compile_stage=None):

@@ -23,8 +23,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-#: the loop's exit status: reached t_target (or max_steps), or why it stopped
-OK, OUTSIDE, NOT_FINITE, DENSITY, DT_COLLAPSE, PISTON_TRAVEL = range(6)
+#: the loop's exit status: reached t_target (or max_steps), or why it stopped; NEIGHBOURS_FULL: the
+#: CPU's neighbour list needs more room (its solver grows it and goes on: the tank never sees it)
+OK, OUTSIDE, NOT_FINITE, DENSITY, DT_COLLAPSE, PISTON_TRAVEL, NEIGHBOURS_FULL = range(7)
 
 #: piston table kinds
 QUADRATIC, HERMITE = 0, 1

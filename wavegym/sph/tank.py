@@ -129,6 +129,8 @@ class SPHTank(WaveModel):
             self.solver.set_ghosts(*ghost_offsets(x, z, kind, cfg), slip=cfg.boundary_slip == "free-slip")
         if cfg.shifting == "fickian":
             self.solver.set_shifting(cfg.shifting_coef, cfg.shifting_surface)
+        if cfg.boundary != "mdbc" and cfg.shifting == "none":
+            self.solver.set_neighbour_skin(cfg.neighbour_skin * self.h)
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
         #: a coupled window's generation zone: ``relaxation_source(x, z, t)`` -> target (u, w) at the
