@@ -68,7 +68,7 @@ class SPHConfig:
     #: the CPU's pair loop lists each particle's neighbours out to (2 + neighbour_skin) h and keeps the
     #: list (and the sort) until some particle has moved neighbour_skin h / 2: the same pairs, fewer
     #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step)
-    neighbour_skin: float = 0.25
+    neighbour_skin: float = 0.1
     #: a coupled window's generation zone [0, relaxation_length] behind the piston (0: none): fluid
     #: velocities relaxed toward targets the tank's ``relaxation_source`` gives, at up to
     #: relaxation_rate (1/s), refreshed every relaxation_refresh s (wavegym.models.coupled)

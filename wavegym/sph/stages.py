@@ -388,20 +388,26 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
     def corrector(lo, hi, stride, P, R, S0, C, S):
         """Symplectic full step of S.dt from S0 with the midpoint rates, then the sponge."""
         dt = S.dt
+        x = P.x
+        z = P.z
+        u = P.u
+        w = P.w
+        rho = P.rho
         for i in range(lo, hi, stride):
             # rho^{n+1} = rho^n (2 - eps)/(2 + eps), eps = -(drho/rho)^{n+1/2} dt
-            eps = -R.drho[i] / P.rho[i] * dt
-            P.rho[i] = S0.rho[i] * (2.0 - eps) / (2.0 + eps)
+            eps = -R.drho[i] / rho[i] * dt
+            rho[i] = S0.rho[i] * (2.0 - eps) / (2.0 + eps)
             if P.kind[i] == FLUID:
                 u0 = S0.u[i]
                 w0 = S0.w[i]
                 un = u0 + dt * R.ax[i]
                 wn = w0 + dt * R.az[i]
-                P.x[i] = S0.x[i] + 0.5 * dt * (un + u0)
-                P.z[i] = S0.z[i] + 0.5 * dt * (wn + w0)
-                f = sponge(P.x[i], S.damp_x0, S.damp_x1, dt, S.beta)
-                P.u[i] = un * f
-                P.w[i] = wn * f
+                xn = S0.x[i] + 0.5 * dt * (un + u0)
+                x[i] = xn
+                z[i] = S0.z[i] + 0.5 * dt * (wn + w0)
+                f = sponge(xn, S.damp_x0, S.damp_x1, dt, S.beta)
+                u[i] = un * f
+                w[i] = wn * f
             else:
                 boundary(i, P, C, S)
 
