@@ -9,6 +9,10 @@ table against the motion it tabulates, and the pair-once loop against the gather
   table is within the stated interpolation bound.
 * The pair-once loop (each pair's terms added to both particles) gives the
   gather's rates to round-off on a jittered, moving state.
+* The neighbour list kept over steps never misses a pair within 2h (against a
+  search of all pairs after every step of a moving run), leaves the particles
+  bitwise where a call per step leaves them, and where the cells searched after
+  every sort leave them to round-off.
 """
 from __future__ import annotations
 
@@ -52,7 +56,8 @@ def _python_loop(tank):
 def test_compiled_loop_is_the_python_loop_and_the_step_by_step_loop(scheme):
     runs = {}
     for how in ("compiled", "python", "one_per_call"):
-        tank = SPHTank(_config(scheme=scheme), motion=_env_motion(), cache_dir=False)
+        # the Python loop searches the cells after every sort: so does the compiled one without a list
+        tank = SPHTank(_config(scheme=scheme, neighbour_skin=0.0), motion=_env_motion(), cache_dir=False)
         tank.settle()
         if how == "python":
             _python_loop(tank)
@@ -74,7 +79,7 @@ def test_compiled_loop_is_the_python_loop_and_the_step_by_step_loop(scheme):
 
 
 def test_the_settle_is_the_same_in_the_compiled_and_the_python_loop():
-    cfg = _config(settle_time=0.05, settle_free_fraction=0.4)
+    cfg = _config(settle_time=0.05, settle_free_fraction=0.4, neighbour_skin=0.0)
     a, b = SPHTank(cfg, cache_dir=False), SPHTank(cfg, cache_dir=False)
     _python_loop(b)
     a.settle()
@@ -177,3 +182,96 @@ def test_pair_once_loop_is_the_gather_to_round_off(size):
         scale = np.abs(r).max()
         assert scale > 0
         assert np.abs(g - r).max() <= 1e-12 * scale, name
+
+
+def _pairs_within(x, z, kind, r_max2):
+    """Every pair (i < j) closer than sqrt(r_max2), wall-wall pairs left out: all pairs tested."""
+    from wavegym.sph.state import FLUID
+
+    dx = x[:, None] - x[None, :]
+    dz = z[:, None] - z[None, :]
+    near = dx * dx + dz * dz < r_max2
+    fluid = kind == FLUID
+    near &= fluid[:, None] | fluid[None, :]
+    i, j = np.nonzero(np.triu(near, 1))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+def _listed_pairs(solver, r_max2):
+    """The list's pairs (as index pairs, smaller first) that are closer than sqrt(r_max2) now."""
+    N = solver._neighbours
+    x, z = np.asarray(solver.x), np.asarray(solver.z)
+    out = set()
+    for a in range(solver.n):
+        for b in N.pairs[N.start[a]:N.start[a + 1]].tolist():
+            if (x[a] - x[b]) ** 2 + (z[a] - z[b]) ** 2 < r_max2:
+                out.add((min(a, b), max(a, b)))
+    return out
+
+
+def test_the_neighbour_list_never_misses_a_pair_over_a_moving_run():
+    """Step by step through a piston stroke: whenever the list is kept into a step, it holds
+    every pair within 2h both where the particles are and where the step's midpoint puts them
+    (half a step on at their velocity, the step's longest dt), against all pairs tested; and
+    it is kept over several steps."""
+    from wavegym.sph import cpu
+
+    tank = SPHTank(_config(neighbour_skin=0.1), motion=_env_motion(), cache_dir=False)
+    tank.settle()
+    S = tank.solver
+    r_max2 = 4.0 * tank.h ** 2
+    dt_max = tank.config.cfl * tank.h / tank.config.c0
+    kept = rebuilt = 0
+    closest = 0.0
+    while tank.time < 0.08 - 1e-12:
+        tank._step(0.08, moving=True)
+        N = S._neighbours
+        assert N.on == 1 and N.listed[0] == 1
+        x, z, u, w = (np.asarray(a).copy() for a in (S.x, S.z, S.u, S.w))
+        reach = cpu.moved_most(S.state(), N, dt_max)
+        if reach > N.half_skin:
+            rebuilt += 1  # the next step sorts and lists again
+            continue
+        kept += 1
+        closest = max(closest, reach / N.half_skin)
+        for xs, zs in ((x, z), (x + 0.5 * dt_max * u, z + 0.5 * dt_max * w)):
+            S.x[:], S.z[:] = xs, zs
+            want = _pairs_within(xs, zs, np.asarray(S.kind), r_max2)
+            assert len(want) > 1000
+            assert _listed_pairs(S, r_max2) == want, f"step {tank.steps}"
+        S.x[:], S.z[:] = x, z
+    assert tank.steps > 100 and rebuilt >= 3 and kept > 3 * rebuilt  # kept over several steps, and rebuilt
+    assert closest > 0.7  # steps were checked near the rebuild threshold
+
+
+def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it():
+    """One call, a call per step, and storage too small at first (grown on the way) give the same
+    particles to the last bit; the cells searched after every sort give them to round-off."""
+    runs = {}
+    for how in ("one_call", "per_step", "grown", "cells"):
+        tank = SPHTank(_config(neighbour_skin=0.0 if how == "cells" else 0.1), motion=_env_motion(),
+                       cache_dir=False)
+        if how == "grown":
+            N = tank.solver._neighbours
+            tank.solver._neighbours = N._replace(pairs=np.zeros(50, np.uint32))
+        tank.settle()
+        if how == "per_step":
+            while tank.time < 0.1 - 1e-12:
+                tank._step(0.1, moving=True)
+        else:
+            tank._run(0.1, moving=True)
+        s = tank._snapshot()
+        order = np.argsort(s["pid"])
+        runs[how] = (tank.steps, tank.force_evaluations, {k: s[k][order] for k in ("x", "z", "u", "w", "rho")})
+        if how == "grown":
+            assert tank.solver._neighbours.pairs.shape[0] > 1000
+    ref = runs["one_call"]
+    assert abs(ref[2]["u"]).max() > 1e-3
+    for how in ("per_step", "grown"):
+        assert runs[how][:2] == ref[:2], how
+        for k in ref[2]:
+            assert np.array_equal(runs[how][2][k], ref[2][k]), f"{how}: {k} differs"
+    cells = runs["cells"]
+    assert cells[0] == ref[0]
+    for k, scale in (("x", 1.0), ("z", 1.0), ("u", 0.1), ("w", 0.1), ("rho", 1000.0)):
+        assert np.abs(cells[2][k] - ref[2][k]).max() <= 1e-10 * scale, k

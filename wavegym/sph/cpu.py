@@ -17,6 +17,7 @@ in memory.
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba as nb
@@ -186,8 +187,9 @@ def boundary_densities(P, pid, G, C, B):
 
 class Neighbours(NamedTuple):
     """The pair-once loop's neighbour list, kept over steps (``skin`` > 0): every pair of the
-    sort closer than 2h + skin, rebuilt (with a sort) once some particle has moved skin / 2
-    since the last build, so that no pair within 2h is ever missing."""
+    sort closer than 2h + skin, rebuilt (with a sort) at the start of a step in which some
+    particle could be skin / 2 from where it was listed (:func:`moved_most`), so that no
+    pair within 2h is ever missing at a force evaluation."""
 
     #: start[a]:start[a + 1] is particle a's run of pairs (int64, n + 1)
     start: object
@@ -196,31 +198,39 @@ class Neighbours(NamedTuple):
     #: the positions at the build
     xb: object
     zb: object
-    #: the largest squared move of each chunk since the build (scratch)
+    #: the largest squared move and squared speed of each chunk since the build (scratch)
     moved: object
     #: listed[0] = 1 while the list holds the pairs of the particles' present order
     listed: object
-    #: (2h + skin)^2 and (skin / 2)^2; on = 0: no list (a sort every sort_every steps, cells searched)
+    #: (2h + skin)^2 and skin / 2; on = 0: no list (a sort every sort_every steps, cells searched)
     r_list2: float
-    half_skin2: float
+    half_skin: float
     on: int
 
 
 @jit
 def _moved_of_chunk(c, n, P, N):
     m = 0.0
+    v = 0.0
     for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
         dx = P.x[i] - N.xb[i]
         dz = P.z[i] - N.zb[i]
         d2 = dx * dx + dz * dz
         if not d2 <= m:  # NaN counts as a move: the sort then finds the particle off the grid
             m = d2
-    N.moved[c] = m
+        v2 = P.u[i] * P.u[i] + P.w[i] * P.w[i]
+        if not v2 <= v:
+            v = v2
+    N.moved[c, 0] = m
+    N.moved[c, 1] = v
 
 
 @pjit
-def moved_most(P, N):
-    """The largest squared distance any particle has moved since the list was built (NaN if any is NaN)."""
+def moved_most(P, N, dt_max):
+    """How far a particle may be from where the list was built at this step's second force
+    evaluation: the largest move since the build plus the largest speed times dt_max (a step's
+    midpoint is half a step of at most dt_max away; twice that covers the piston's own
+    acceleration).  NaN if a position or velocity is NaN."""
     n = P.x.shape[0]
     if n < SERIAL_BELOW:
         for c in range(n_chunks(n)):
@@ -229,10 +239,13 @@ def moved_most(P, N):
         for c in prange(n_chunks(n)):
             _moved_of_chunk(c, n, P, N)
     m = 0.0
+    v = 0.0
     for c in range(n_chunks(n)):
-        if not N.moved[c] <= m:
-            m = N.moved[c]
-    return m
+        if not N.moved[c, 0] <= m:
+            m = N.moved[c, 0]
+        if not N.moved[c, 1] <= v:
+            v = N.moved[c, 1]
+    return math.sqrt(m) + dt_max * math.sqrt(v)
 
 
 @jit
@@ -563,7 +576,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
     N = W.N
     while t < t_target - 1e-12 and done < max_steps:
         if N.on:  # sort and list again once a particle may have come within 2h of one not listed
-            if N.listed[0] == 0 or not moved_most(W.P, N) <= N.half_skin2:
+            if N.listed[0] == 0 or not moved_most(W.P, N, L.cfl * L.h / L.c0) <= N.half_skin:
                 outside = sort_all(W)
                 if outside:
                     return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -660,7 +673,7 @@ class CpuSolver(Solver):
         self._limits = np.zeros((max(1, n_chunks(n)), 4))
         self._odd = Rates(*(np.zeros(n, self.rate_dtype) for _ in range(4)))
         self._neighbours = Neighbours(np.zeros(n + 1, np.int64), np.zeros(0, np.uint32), np.zeros(0), np.zeros(0),
-                                      np.zeros(max(1, n_chunks(n))), np.zeros(1, np.int64), 0.0, 0.0, 0)
+                                      np.zeros((max(1, n_chunks(n)), 2)), np.zeros(1, np.int64), 0.0, 0.0, 0)
 
     def set_neighbour_skin(self, skin: float) -> None:
         """Keep the pair loop's neighbours in a list over steps, out to 2h + skin (m); 0: search the
@@ -674,7 +687,7 @@ class CpuSolver(Solver):
         per_particle = 0.5 * np.pi * reach * reach * C.rho0 / C.mass  # half a disc of particles dp^2 apart
         self._neighbours = N._replace(pairs=np.zeros(int(self.n * (per_particle + 4)), np.uint32),
                                       xb=np.zeros(self.n), zb=np.zeros(self.n), r_list2=float(reach * reach),
-                                      half_skin2=float(0.25 * skin * skin), on=1)
+                                      half_skin=float(0.5 * skin), on=1)
         N.listed[0] = 0
 
     def _place(self, host: np.ndarray, dtype) -> np.ndarray:
