@@ -224,8 +224,9 @@ def test_run_sph_on_the_tiny_tank(tmp_path, capsys):
 def test_bench_json_reports_the_issue_case_and_memory(capsys):
     """`wavegym bench --json`: one object per case with the contract's keys; the
     6 m x 0.4 m dp 1 cm piston tank is there at ~26k particles, every step does
-    two force evaluations, and the solver holds < 250 bytes per particle."""
-    from wavegym import bench
+    two force evaluations, and the solver's bytes per particle leave the planner's figure
+    room for the copies it counts besides."""
+    from wavegym import bench, plan
 
     assert bench.main(["--quick", "--json", "--no-record", "--steps", "2", "--repeat", "1", "--cases", "solver"]) == 0
     rows = json.loads(capsys.readouterr().out)
@@ -235,7 +236,8 @@ def test_bench_json_reports_the_issue_case_and_memory(capsys):
     assert len(piston) == 1 and 26000 < piston[0]["particles"] < 26500
     for r in rows:
         assert r["force_evaluations_per_step"] == 2.0
-        assert r["bytes_per_particle"] < 250
+        assert r["bytes_per_particle"] + plan.SPH_COPY_BYTES_PER_PARTICLE <= plan.SPH_BYTES_PER_PARTICLE
+        assert r["bytes_per_particle"] > 0.7 * plan.SPH_BYTES_PER_PARTICLE  # the figure is not far above either
         assert r["particle_steps_per_s"] > 0 and r["steps"] == 2
 
 

@@ -244,27 +244,33 @@ def test_the_neighbour_list_never_misses_a_pair_over_a_moving_run():
     assert closest > 0.7  # steps were checked near the rebuild threshold
 
 
-def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it():
-    """One call, a call per step, and storage too small at first (grown on the way) give the same
-    particles to the last bit; the cells searched after every sort give them to round-off."""
+def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch):
+    """One call, a call per step, and storage grown at every build that needs more (no room to
+    spare) give the same particles to the last bit; the cells searched after every sort give
+    them to round-off."""
+    from wavegym.sph import cpu
+
     runs = {}
     for how in ("one_call", "per_step", "grown", "cells"):
+        full = []
+        if how == "grown":
+            monkeypatch.setattr(cpu, "LIST_ROOM", 1.0)
+            run_steps = cpu.run_steps
+            monkeypatch.setattr(cpu, "run_steps", lambda *a: (lambda r: (full.append(r.status), r)[1])(run_steps(*a)))
         tank = SPHTank(_config(neighbour_skin=0.0 if how == "cells" else 0.1), motion=_env_motion(),
                        cache_dir=False)
-        if how == "grown":
-            N = tank.solver._neighbours
-            tank.solver._neighbours = N._replace(pairs=np.zeros(50, np.uint32))
         tank.settle()
         if how == "per_step":
             while tank.time < 0.1 - 1e-12:
                 tank._step(0.1, moving=True)
         else:
             tank._run(0.1, moving=True)
+        monkeypatch.undo()
         s = tank._snapshot()
         order = np.argsort(s["pid"])
         runs[how] = (tank.steps, tank.force_evaluations, {k: s[k][order] for k in ("x", "z", "u", "w", "rho")})
         if how == "grown":
-            assert tank.solver._neighbours.pairs.shape[0] > 1000
+            assert full.count(stepping.NEIGHBOURS_FULL) >= 3  # the first build and later ones
     ref = runs["one_call"]
     assert abs(ref[2]["u"]).max() > 1e-3
     for how in ("per_step", "grown"):

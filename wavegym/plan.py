@@ -172,9 +172,11 @@ LINEAR_DESIGN_BYTES_PER_TAP = 400
 LINEAR_BYTES_PER_TAP = 16
 
 # --- feasibility ----------------------------------------------------------------------
-#: host bytes per SPH particle: the solver's arrays (~170 B, ``SPHTank.memory_bytes``)
-#: plus the build's and the settled state's copies
-SPH_BYTES_PER_PARTICLE = 260
+#: host bytes per SPH particle: the solver's arrays (``SPHTank.memory_bytes``: ~360 B at coefh
+#: sqrt 2, ~140 B of it the CPU's neighbour list) plus the build's copies (x, z, kind: 17 B)
+#: and the settled state's (SPH_COPY_BYTES_PER_PARTICLE)
+SPH_COPY_BYTES_PER_PARTICLE = 17 + 49
+SPH_BYTES_PER_PARTICLE = 440
 #: bytes per neighbour-grid cell (cell start and cursor, int64)
 SPH_BYTES_PER_CELL = 16
 #: a run planned to take longer than this on its backend is refused unless forced (s)

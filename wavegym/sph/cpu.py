@@ -60,6 +60,8 @@ CHUNK = 256
 #: has about ten such passes.  The pair loop, ~200 ns per particle, always runs in parallel.
 #: Measured on 2 cores: serial passes win at 26 k particles, parallel ones at 52 k.
 SERIAL_BELOW = 32768
+#: the neighbour list's storage: this many times the pairs of the build that outgrew it
+LIST_ROOM = 1.15
 #: the most blocks of columns the pair loop's particles are split into (two alternating sets)
 MAX_BLOCKS = 64
 
@@ -677,16 +679,13 @@ class CpuSolver(Solver):
 
     def set_neighbour_skin(self, skin: float) -> None:
         """Keep the pair loop's neighbours in a list over steps, out to 2h + skin (m); 0: search the
-        cells after every sort.  Storage for the pairs of a particle in full support, grown when a build needs more."""
+        cells after every sort.  The list's storage is sized by its first build (advance)."""
         N = self._neighbours
         if skin <= 0.0:
             self._neighbours = N._replace(on=0, pairs=np.zeros(0, np.uint32), xb=np.zeros(0), zb=np.zeros(0))
             return
-        C = self.constants
-        reach = 2.0 * C.h + skin
-        per_particle = 0.5 * np.pi * reach * reach * C.rho0 / C.mass  # half a disc of particles dp^2 apart
-        self._neighbours = N._replace(pairs=np.zeros(int(self.n * (per_particle + 4)), np.uint32),
-                                      xb=np.zeros(self.n), zb=np.zeros(self.n), r_list2=float(reach * reach),
+        reach = 2.0 * self.constants.h + skin
+        self._neighbours = N._replace(xb=np.zeros(self.n), zb=np.zeros(self.n), r_list2=float(reach * reach),
                                       half_skin=float(0.5 * skin), on=1)
         N.listed[0] = 0
 
@@ -741,8 +740,8 @@ class CpuSolver(Solver):
             dmax = max(dmax, r.max_density)
             if r.status != NEIGHBOURS_FULL:
                 return r._replace(done=done, evaluations=evals, max_density=dmax)
-            # more room for pairs, then on from the step that asked (nothing moved in it but the sort)
-            self._neighbours = self._neighbours._replace(pairs=np.zeros(int(1.25 * r.value), np.uint32))
+            # room for the pairs and LIST_ROOM more, then on from the step that asked (nothing moved but the sort)
+            self._neighbours = self._neighbours._replace(pairs=np.zeros(int(LIST_ROOM * r.value), np.uint32))
             t, steps, piston_x = r.t, r.steps, r.piston_x
 
     def write(self, state: dict) -> None:
