@@ -66,8 +66,9 @@ class SPHConfig:
     #: rebuild the neighbour cells / reorder particles every this many steps (without a neighbour list)
     sort_every: int = 1
     #: the CPU's pair loop lists each particle's neighbours out to (2 + neighbour_skin) h and keeps the
-    #: list (and the sort) until some particle has moved neighbour_skin h / 2: the same pairs, fewer
-    #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step)
+    #: list (and the sort) while no particle can have moved neighbour_skin h / 2: the same pairs, fewer
+    #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step),
+    #: nor in tanks of wavegym.sph.cpu.LIST_BELOW particles or more
     neighbour_skin: float = 0.1
     #: a coupled window's generation zone [0, relaxation_length] behind the piston (0: none): fluid
     #: velocities relaxed toward targets the tank's ``relaxation_source`` gives, at up to

@@ -62,6 +62,10 @@ CHUNK = 256
 SERIAL_BELOW = 32768
 #: the neighbour list's storage: this many times the pairs of the build that outgrew it
 LIST_ROOM = 1.15
+#: tanks of at least this many particles search the cells after every sort instead of keeping a
+#: list: measured on 2 cores, the list made steps 20-35 % faster at 2.5-26 k particles and none
+#: faster at 52 k (docs/notes/env-step-speed.md)
+LIST_BELOW = SERIAL_BELOW
 #: the most blocks of columns the pair loop's particles are split into (two alternating sets)
 MAX_BLOCKS = 64
 
@@ -678,10 +682,11 @@ class CpuSolver(Solver):
                                       np.zeros((max(1, n_chunks(n)), 2)), np.zeros(1, np.int64), 0.0, 0.0, 0)
 
     def set_neighbour_skin(self, skin: float) -> None:
-        """Keep the pair loop's neighbours in a list over steps, out to 2h + skin (m); 0: search the
-        cells after every sort.  The list's storage is sized by its first build (advance)."""
+        """Keep the pair loop's neighbours in a list over steps, out to 2h + skin (m), below
+        LIST_BELOW particles; 0: search the cells after every sort.  The list's storage is sized by
+        its first build (advance)."""
         N = self._neighbours
-        if skin <= 0.0:
+        if skin <= 0.0 or self.n >= LIST_BELOW:
             self._neighbours = N._replace(on=0, pairs=np.zeros(0, np.uint32), xb=np.zeros(0), zb=np.zeros(0))
             return
         reach = 2.0 * self.constants.h + skin
