@@ -281,3 +281,49 @@ def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch)
     assert cells[0] == ref[0]
     for k, scale in (("x", 1.0), ("z", 1.0), ("u", 0.1), ("w", 0.1), ("rho", 1000.0)):
         assert np.abs(cells[2][k] - ref[2][k]).max() <= 1e-10 * scale, k
+
+
+def test_the_generation_zone_relaxes_in_the_loop_as_between_calls():
+    """A coupled window's zone relaxes after every step inside the compiled loop, which returns
+    at each refresh of the targets: the same particles to the last bit as a call per step, as one
+    step per call relaxed from Python after it, and (searching the cells) as the loop in Python."""
+
+    def source(x, z, t):  # a progressive wave's kinematics, the targets the zone relaxes toward
+        k, om = 2 * math.pi / 0.6, 2 * math.pi / 0.7
+        amp = 0.02 * om * min(t / 0.05, 1.0)
+        return amp * np.cos(k * x - om * t) * np.exp(k * (z - 0.1)), amp * np.sin(k * x - om * t) * np.exp(k * (z - 0.1))
+
+    runs = {}
+    for how, skin in (("loop", 0.1), ("per_step", 0.1), ("between_calls", 0.1), ("loop_cells", 0.0),
+                      ("python", 0.0)):
+        cfg = _config(relaxation_length=0.1, relaxation_rate=40.0, relaxation_refresh=0.004, neighbour_skin=skin)
+        tank = SPHTank(cfg, motion=_env_motion(), cache_dir=False)
+        tank.relaxation_source = source
+        refreshes = []
+        relax = tank._relax
+        tank._relax = lambda dt: (refreshes.append(tank.time), relax(dt))[1]
+        tank.settle()
+        if how == "python":
+            _python_loop(tank)
+        if how == "between_calls":  # one step per call, relaxed from Python after it
+            advance = tank._advance
+
+            def one_step(L, table, t_target, max_steps):
+                advance(L._replace(relax_x1=0.0), table, t_target, 1)
+                relax(tank.dt_last)
+
+            tank._advance = one_step
+        if how == "per_step":
+            while tank.time < 0.06 - 1e-12:
+                tank._step(0.06, moving=True)
+        else:
+            tank._run(0.06, moving=True)
+        runs[how] = (tank.steps, len(refreshes), _state(tank))
+    ref = runs["loop"]
+    assert ref[0] > 60 and 0.06 / 0.004 <= ref[1] <= 0.06 / 0.004 + 2  # one return per refresh
+    assert np.abs(ref[2]["u"][ref[2]["x"] < 0.1]).max() > 5e-3  # the zone moved the water
+    assert runs["per_step"][:2] == ref[:2] and runs["python"][:2] == runs["loop_cells"][:2]
+    assert runs["between_calls"][0] == ref[0]
+    for a, b in (("per_step", "loop"), ("between_calls", "loop"), ("python", "loop_cells")):
+        for k in ref[2]:
+            assert np.array_equal(runs[a][2][k], runs[b][2][k]), f"{a}: {k} differs"

@@ -27,7 +27,7 @@ from numba import prange
 from ..fingerprint import source_fingerprint
 from . import stages, stepping
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Boundary, Rates, Shifting, Step
+from .state import Boundary, Rates, Relaxation, Shifting, Step
 from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -465,6 +465,9 @@ class CpuArrays(NamedTuple):
     Sh: object
     #: the neighbour list (N.on = 0: none)
     N: object
+    #: a coupled window's target velocities by particle id (Solver.allocate_targets)
+    Zu: object
+    Zw: object
 
 
 @jit
@@ -632,6 +635,10 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
         steps += 1
         done += 1
         dt_last = dt
+        if L.relax_x1 > 0.0:
+            if t >= L.relax_until - 1e-12:
+                break  # the caller refreshes the targets and relaxes this step
+            relax(W.P, W.pid, Relaxation(W.Zu, W.Zw, L.relax_x1, L.relax_rate, dt))
     return RunResult(OK, 0.0, t, steps, piston_x, dt_last, dmax_seen, evals, done)
 
 
@@ -732,7 +739,7 @@ class CpuSolver(Solver):
         return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
                          self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting(),
-                         self._neighbours)
+                         self._neighbours, *self._targets())
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         done = evals = 0

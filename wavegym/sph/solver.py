@@ -163,6 +163,12 @@ class Solver:
         self._write(self.u_target, self._targets_host[0])
         self._write(self.w_target, self._targets_host[1])
 
+    def _targets(self):
+        """(u, w) targets by particle id; one-element arrays without a generation zone."""
+        if self.u_target is None:
+            return self._out, self._out
+        return self.u_target, self.w_target
+
     def relax(self, x1: float, rate: float, dt: float) -> None:
         Z = Relaxation(self.u_target, self.w_target, float(x1), float(rate), float(dt))
         self._run(self.kernels.relax, self.n, self.state(), self.pid, Z)
@@ -227,6 +233,10 @@ class Solver:
             steps += 1
             done += 1
             dt_last = dt
+            if L.relax_x1 > 0.0:
+                if t >= L.relax_until - 1e-12:
+                    break  # the caller refreshes the targets and relaxes this step
+                self.relax(L.relax_x1, L.relax_rate, dt)
         return RunResult(OK, 0.0, t, steps, piston_x, dt_last, dmax_seen, evals, done)
 
     def surface(self, xp: float, dz: float) -> float:

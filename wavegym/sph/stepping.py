@@ -52,6 +52,12 @@ class LoopConstants(NamedTuple):
     damp_x0: float
     damp_x1: float
     beta: float
+    #: a coupled window's generation zone [0, relax_x1] (0: none), relaxed at relax_rate after every
+    #: step toward the solver's targets; the loop returns, unrelaxed, after the step that reaches
+    #: relax_until, for the caller to refresh the targets and relax that step itself
+    relax_x1: float = 0.0
+    relax_rate: float = 0.0
+    relax_until: float = math.inf
 
 
 class PistonTable(NamedTuple):

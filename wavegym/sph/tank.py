@@ -419,12 +419,16 @@ class SPHTank(WaveModel):
                           int(cfg.sort_every), float(cfg.max_density_ratio), int(cfg.scheme == "symplectic"),
                           int(moving), float(cfg.piston_travel), float(damp_x0), float(damp_x1), float(beta))
         if moving and cfg.relaxation_length > 0:
-            # a coupled window's generation zone acts between steps, from Python: one step per call
+            # a coupled window's generation zone relaxes after every step, in the loop; the loop
+            # returns at each refresh of its targets, which this relaxes (_relax)
+            L = L._replace(relax_x1=float(cfg.relaxation_length), relax_rate=float(cfg.relaxation_rate))
             done = 0
             while self._t < t_target - 1e-12 and done < max_steps:
-                self._advance(L, table, t_target, 1)
-                self._relax(self.dt_last)
-                done += 1
+                s0 = self._steps
+                self._advance(L._replace(relax_until=float(self._relax_next)), table, t_target, max_steps - done)
+                done += self._steps - s0
+                if self._steps > s0 and self._t >= self._relax_next - 1e-12:
+                    self._relax(self.dt_last)
         else:
             self._advance(L, table, t_target, max_steps)
 
