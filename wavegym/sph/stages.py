@@ -58,11 +58,13 @@ def diffusion_factors(C):
 
 
 def _pair_once(compile):
-    """The terms of one pair for the pair-once loops, compiled with ``compile`` (inlined)."""
+    """The terms of one pair for the pair-once loops, and what they read and write of particle a,
+    compiled with ``compile`` (inlined)."""
     grad_factor = compile(K.wendland_grad_factor)
     viscous_rate = compile(K.viscous_rate)
     viscosity = compile(K.monaghan_viscosity)
     laminar = compile(K.laminar_viscosity)
+    factors = compile(diffusion_factors)
 
     def pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2, dif, hyd):
         """Pair (a, b) at r2 < 4 h^2, a's values given: b's terms are added to R[b], a's returned as
@@ -90,7 +92,25 @@ def _pair_once(compile):
         R.visc_max[b] = max(R.visc_max[b], -fb * mu)
         return fa * (coef * dx + lam * du), fa * (coef * dz + lam * dw), mF * (dot_ur + diff * ib), -fa * mu
 
-    return compile(pair)
+    def own(a, P):
+        """Particle a's values its pairs read: x, z, u, w, rho, P/rho, 1/rho, c (float64 even where
+        it is stored in float32), 1 for fluid else 0."""
+        return (P.x[a], P.z[a], P.u[a], P.w[a], P.rho[a], P.p_rho[a], P.inv_rho[a], float(P.csound[a]),
+                1.0 if P.kind[a] == FLUID else 0.0)
+
+    def add_own(a, R, sax, saz, sdr, vmax):
+        """Add particle a's sums over its pairs to what its neighbours' pairs gave it."""
+        R.drho[a] += sdr
+        R.ax[a] += sax
+        R.az[a] += saz
+        R.visc_max[a] = max(R.visc_max[a], vmax)
+
+    def pair_constants(C):
+        """(1/h, eta^2 = 0.01 h^2, (2h)^2, 2 delta h c0, Fourtakas' rho0 g / c0^2)."""
+        dif, hyd = factors(C)
+        return 1.0 / C.h, 0.01 * C.h * C.h, 4.0 * C.h * C.h, dif, hyd
+
+    return compile(pair), compile(own), compile(add_own), compile(pair_constants)
 
 
 #: mDBC: below this determinant (dimensionless, 1 in a full support) of the ghost's first-order
@@ -137,7 +157,7 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
     viscosity = compile(K.monaghan_viscosity)
     laminar = compile(K.laminar_viscosity)
     window = compile(neighbour_window)
-    pair = _pair_once(compile)
+    pair, own, add_own, pair_constants = _pair_once(compile)
     sym_window = compile(symmetric_window)
     diffusion_factors_of = compile(diffusion_factors)
 
@@ -278,29 +298,12 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
         cannot be negative needs no wrap-around test per load."""
         x = P.x
         z = P.z
-        u = P.u
-        w = P.w
-        rho = P.rho
-        p_rho = P.p_rho
-        inv_rho = P.inv_rho
-        csound = P.csound
         kind = P.kind
         cell_start = G.cell_start
         ncz = G.ncz
-        h_inv = 1.0 / C.h
-        eta2 = 0.01 * C.h * C.h
-        r_max2 = 4.0 * C.h * C.h
-        dif, hyd = diffusion_factors_of(C)
+        h_inv, eta2, r_max2, dif, hyd = pair_constants(C)
         for a in range(lo, hi, stride):
-            xa = x[a]
-            za = z[a]
-            ua = u[a]
-            wa = w[a]
-            ra = rho[a]
-            pra = p_rho[a]
-            ia = inv_rho[a]
-            ca = float(csound[a])
-            fa = 1.0 if kind[a] == FLUID else 0.0
+            xa, za, ua, wa, ra, pra, ia, ca, fa = own(a, P)
             sax = 0.0
             saz = 0.0
             sdr = 0.0
@@ -325,10 +328,7 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
                     saz += daz
                     sdr += ddr
                     vmax = max(vmax, dmu)
-            R.drho[a] += sdr
-            R.ax[a] += sax
-            R.az[a] += saz
-            R.visc_max[a] = max(R.visc_max[a], vmax)
+            add_own(a, R, sax, saz, sdr, vmax)
 
     def step_limits(lo, hi, stride, P, R, C):
         """The step's limits over particles lo, lo + stride, ... < hi: (max |a|^2 of fluid,
@@ -562,9 +562,8 @@ def build_listed(compile, compile_stage=None, compile_pair=None):
     ``rates_listed(lo, hi, stride, P, C, R, start, nbr)`` is :func:`rates_symmetric` over it."""
     compile_stage = compile_stage or compile
     compile_pair = compile_pair or compile_stage
-    pair = _pair_once(compile)
+    pair, own, add_own, pair_constants = _pair_once(compile)
     sym_window = compile(symmetric_window)
-    diffusion_factors_of = compile(diffusion_factors)
 
     def pairs_listed(lo, hi, stride, P, G, cell, r_list2, start, nbr, fill):
         """The pairs of :func:`rates_symmetric` closer than sqrt(r_list2) (wall-wall pairs left out), in
@@ -602,27 +601,10 @@ def build_listed(compile, compile_stage=None, compile_pair=None):
         list was built on) and the same start from :func:`clear_rates`."""
         x = P.x
         z = P.z
-        u = P.u
-        w = P.w
-        rho = P.rho
-        p_rho = P.p_rho
-        inv_rho = P.inv_rho
-        csound = P.csound
         kind = P.kind
-        h_inv = 1.0 / C.h
-        eta2 = 0.01 * C.h * C.h
-        r_max2 = 4.0 * C.h * C.h
-        dif, hyd = diffusion_factors_of(C)
+        h_inv, eta2, r_max2, dif, hyd = pair_constants(C)
         for a in range(lo, hi, stride):
-            xa = x[a]
-            za = z[a]
-            ua = u[a]
-            wa = w[a]
-            ra = rho[a]
-            pra = p_rho[a]
-            ia = inv_rho[a]
-            ca = float(csound[a])
-            fa = 1.0 if kind[a] == FLUID else 0.0
+            xa, za, ua, wa, ra, pra, ia, ca, fa = own(a, P)
             sax = 0.0
             saz = 0.0
             sdr = 0.0
@@ -641,10 +623,7 @@ def build_listed(compile, compile_stage=None, compile_pair=None):
                 saz += daz
                 sdr += ddr
                 vmax = max(vmax, dmu)
-            R.drho[a] += sdr
-            R.ax[a] += sax
-            R.az[a] += saz
-            R.visc_max[a] = max(R.visc_max[a], vmax)
+            add_own(a, R, sax, saz, sdr, vmax)
 
     return compile_stage(pairs_listed), compile_pair(rates_listed)
 
