@@ -121,6 +121,18 @@ def configure(p: argparse.ArgumentParser) -> None:
     ob.add_argument("--out", type=Path, default=None, help="folder for obstacle.md (default: box_run's parent)")
     ob.add_argument("--figure", type=Path, default=None, help="PNG of the mean waves")
 
+    ot = sub.add_parser("obstacle-tiers", help="the same box scene by two tiers (coupled window against full SPH)",
+                        description="Two finished `wavegym run` folders of the same scene by two tiers: height, "
+                                    "crest, crest over the incident height, skewness and asymmetry at each gauge "
+                                    "in both and their differences, with each run's particle-steps; writes "
+                                    "obstacle_tiers.md.")
+    ot.add_argument("run", type=Path, help="run folder of the tier under test (e.g. coupled)")
+    ot.add_argument("reference", type=Path, help="run folder of the reference tier (e.g. the full SPH tank)")
+    ot.add_argument("--probes", default=None, help="comma-separated gauge names (default: every elevation gauge)")
+    ot.add_argument("--incident", default=None, help="gauge whose height normalises the crests (default: the "
+                                                        "elevation gauge nearest the piston)")
+    ot.add_argument("--out", type=Path, default=None, help="folder for obstacle_tiers.md (default: run's parent)")
+
     dc = sub.add_parser("decay", help="how much of a regular wave's height SPH keeps per wavelength",
                         description="A piston wave in a flat tank with elevation gauges every wavelength: the "
                                     "near-piston loss and the decay per wavelength (fitted against the linear "
@@ -177,12 +189,12 @@ def run(args: argparse.Namespace) -> int:
     what = getattr(args, "validate_command", None)
     if what is None:
         print("wavegym validate: choose one of table5, report, convergence, hydrostatic, checks, chart, bench-chart, "
-              "obstacle, tier-map, decay, window "
+              "obstacle, obstacle-tiers, tier-map, decay, window "
               "(wavegym validate -h)", file=sys.stderr)
         return 2
     return {"table5": _table5, "report": _report, "convergence": _convergence, "hydrostatic": _hydrostatic,
             "checks": _checks, "chart": _chart,
-            "bench-chart": _bench_chart, "obstacle": _obstacle,
+            "bench-chart": _bench_chart, "obstacle": _obstacle, "obstacle-tiers": _obstacle_tiers,
             "tier-map": _tier_map, "decay": _decay, "window": _window}[what](args)
 
 
@@ -328,6 +340,30 @@ def _obstacle(args) -> int:
               f"{r['asymmetry_flat']:.2f}")
     if args.figure:
         print(f"figure: {O.plot(args.figure, rows)}")
+    print(f"table: {md}")
+    return 0
+
+
+def _obstacle_tiers(args) -> int:
+    from . import obstacle as O
+
+    probes = [p.strip() for p in args.probes.split(",") if p.strip()] if args.probes else None
+    try:
+        result = O.compare_tiers(args.run, args.reference, probes, incident=args.incident)
+    except O.RunFolderError as e:
+        print(f"wavegym validate obstacle-tiers: {e}", file=sys.stderr)
+        return 2
+    out = args.out if args.out is not None else Path(args.run).parent
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / "obstacle_tiers.md"
+    md.write_text(O.tiers_markdown(result, command=_command_line()), encoding="utf-8")
+    for r in result["rows"]:
+        print(f"{r['probe']} (x = {r['x']:g} m): crest {1e3 * r['crest_run']:.1f} vs {1e3 * r['crest_ref']:.1f} mm "
+              f"({r['crest_diff_pct']:+.1f} %), crest/H({result['incident']}) {r['crest_over_incident_diff_pct']:+.1f} %, "
+              f"skewness {r['skewness_diff']:+.3f}, asymmetry {r['asymmetry_diff']:+.3f}")
+    if result["particle_steps_ratio"] is not None:
+        print(f"particle-steps: {result['run']['particle_steps']:.3g} vs {result['ref']['particle_steps']:.3g} "
+              f"({result['particle_steps_ratio']:.2f})")
     print(f"table: {md}")
     return 0
 

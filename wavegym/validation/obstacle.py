@@ -107,3 +107,106 @@ def plot(path, rows: Sequence[dict], title: str = "") -> Path:
     if title:
         fig.suptitle(title, fontsize=9)
     return save_figure(fig, path, dpi=120)
+
+
+# --- the same box scene by two tiers (the coupled window against the full SPH tank) ---------------------
+TIER_KEYS = ("height", "crest", "trough", "skewness", "asymmetry")
+
+
+def _window_of(summary: dict, name: str, folder) -> tuple[float, float]:
+    w = summary.get("steady_amplitudes", {}).get(name)
+    if not w or w.get("t_start") is None:
+        raise RunFolderError(f"{Path(folder) / 'summary.json'}: no steady window for gauge {name!r}")
+    return float(w["t_start"]), float(w["t_end"])
+
+
+def _cost(summary: dict) -> dict:
+    c = summary.get("cost", {})
+    return {"tier": summary.get("tier"), "particles": int(c.get("particles", 0) or 0),
+            "steps": int(c.get("steps", 0) or 0), "particle_steps": float(c.get("particle_steps", 0.0) or 0.0),
+            "wall_seconds": c.get("wall_seconds"), "window": summary.get("window")}
+
+
+def compare_tiers(run_dir, ref_dir, probes: Optional[Sequence[str]] = None,
+                  incident: Optional[str] = None) -> dict:
+    """The same scene run by two tiers: wave shape at each gauge in both, and the differences.
+
+    Each gauge is read over the overlap of the two runs' steady windows.  Crest and height
+    depend on the height the wave arrives with (the full SPH tank loses some on its way from the
+    piston, the coupled window gets the linear tier's); ``crest_over_incident`` divides the crest by
+    the height at the ``incident`` gauge (default: the elevation gauge nearest the piston) of the
+    same run, and skewness and asymmetry are normalised by the wave's own variance.
+    """
+    run, rnames, rt, rv = _read_run(run_dir)
+    ref, fnames, ft, fv = _read_run(ref_dir)
+    kinds = {p["name"]: p for p in ref.get("probes", [])}
+    wanted = [n for n in fnames if kinds.get(n, {}).get("kind") == "elevation" and n in rnames]
+    if probes:
+        missing = [p for p in probes if p not in wanted]
+        if missing:
+            raise RunFolderError(f"gauge(s) {', '.join(missing)} not recorded as elevation in both {run_dir} "
+                                 f"and {ref_dir} (both have: {', '.join(wanted) or 'none'})")
+        wanted = list(probes)
+    if not wanted:
+        raise RunFolderError(f"{run_dir} and {ref_dir} have no elevation gauge in common")
+    incident = incident or min(wanted, key=lambda n: kinds[n]["x"])
+    if incident not in wanted:
+        raise RunFolderError(f"incident gauge {incident!r} is not among the compared gauges ({', '.join(wanted)})")
+    rows = []
+    for name in wanted:
+        a0, a1 = _window_of(run, name, run_dir)
+        b0, b1 = _window_of(ref, name, ref_dir)
+        t0, t1 = max(a0, b0), min(a1, b1)
+        row = {"probe": name, "x": kinds[name]["x"], "t_start": t0, "t_end": t1}
+        for tag, t, v, names in (("run", rt, rv, rnames), ("ref", ft, fv, fnames)):
+            try:
+                s = wave_shape(t, v[:, names.index(name)], t0, t1)
+            except NotEnoughWaves as e:
+                raise RunFolderError(f"gauge {name!r} of {run_dir if tag == 'run' else ref_dir}: {e}") from None
+            for k in TIER_KEYS:
+                row[f"{k}_{tag}"] = float(getattr(s, k))
+            row[f"n_waves_{tag}"] = s.n_waves
+        rows.append(row)
+    by = {r["probe"]: r for r in rows}
+    for r in rows:
+        for tag in ("run", "ref"):
+            r[f"crest_over_incident_{tag}"] = r[f"crest_{tag}"] / by[incident][f"height_{tag}"]
+        for k in ("height", "crest", "crest_over_incident"):
+            r[f"{k}_diff_pct"] = 100.0 * (r[f"{k}_run"] / r[f"{k}_ref"] - 1.0)
+        for k in ("skewness", "asymmetry"):
+            r[f"{k}_diff"] = r[f"{k}_run"] - r[f"{k}_ref"]
+    run_cost, ref_cost = _cost(run), _cost(ref)
+    ratio = (run_cost["particle_steps"] / ref_cost["particle_steps"]) if ref_cost["particle_steps"] else None
+    return {"rows": rows, "incident": incident, "run": run_cost, "ref": ref_cost,
+            "particle_steps_ratio": ratio}
+
+
+def tiers_markdown(result: dict, command: str = "", run_label: str = "", ref_label: str = "") -> str:
+    """The two-tier comparison as a markdown table, with each run's cost."""
+    rl = run_label or result["run"]["tier"] or "run"
+    fl = ref_label or result["ref"]["tier"] or "reference"
+    lines = [f"Made by `{command}`." if command else "", "",
+             f"| gauge | x (m) | window (s) | H {rl} / {fl} (mm) | H diff | crest {rl} / {fl} (mm) | crest diff "
+             f"| crest / H at {result['incident']} {rl} / {fl} | diff | skewness {rl} / {fl} | diff "
+             f"| asymmetry {rl} / {fl} | diff |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        mm = lambda k: f"{1e3 * r[k + '_run']:.1f} / {1e3 * r[k + '_ref']:.1f}"
+        nd = lambda k: f"{r[k + '_run']:.3f} / {r[k + '_ref']:.3f}"
+        lines.append(f"| {r['probe']} | {r['x']:g} | {r['t_start']:.1f}-{r['t_end']:.1f} | {mm('height')} | "
+                     f"{r['height_diff_pct']:+.1f} % | {mm('crest')} | {r['crest_diff_pct']:+.1f} % | "
+                     f"{nd('crest_over_incident')} | {r['crest_over_incident_diff_pct']:+.1f} % | {nd('skewness')} | "
+                     f"{r['skewness_diff']:+.3f} | {nd('asymmetry')} | {r['asymmetry_diff']:+.3f} |")
+    lines += ["", "| run | tier | particles | steps | particle-steps | wall (s) |", "|---|---|---|---|---|---|"]
+    for tag, label in (("run", rl), ("ref", fl)):
+        c = result[tag]
+        wall = f"{c['wall_seconds']:,.0f}" if c["wall_seconds"] is not None else "-"
+        lines.append(f"| {label} | {c['tier']} | {c['particles']:,} | {c['steps']:,} | {c['particle_steps']:.3g} | "
+                     f"{wall} |")
+    if result["particle_steps_ratio"] is not None:
+        lines += ["", f"Particle-steps {rl} / {fl}: {result['particle_steps_ratio']:.2f}."]
+    lines += ["", "Each gauge over the overlap of the two runs' steady windows; diff: "
+              f"{rl} against {fl} (relative for heights and crests, absolute for skewness and asymmetry). "
+              f"crest / H at {result['incident']}: the crest over the height of the same run at the gauge "
+              "nearest the piston, which takes out the height the wave arrives with."]
+    return "\n".join(lines).lstrip("\n") + "\n"
