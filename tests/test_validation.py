@@ -318,6 +318,33 @@ def test_error_vs_cost_chart_with_sph(tmp_path, linear_steady):
     assert mine["cpu_seconds"] == 2 * r["cpu_seconds"] and "fourtakas" in mine["group"]
 
 
+def test_the_coupled_tier_is_one_chart_point_per_h_over_dp(tmp_path):
+    from wavegym.validation.charts import chart_points, error_vs_cost
+
+    def coupled(case, dp, H, err, cpu):
+        r = dict(_fake_sph_result(lambda x: 1.0), scene=case, tier="coupled", dp=dp, H_over_dp=H / dp,
+                 error_pct=err, cpu_seconds=cpu)
+        r["spec"] = dict(r["spec"], scene=case, model="coupled", dp=dp, gauges=[],
+                         numerics={"coefh": 1.2, "diffusion": "fourtakas"})
+        return r
+
+    # three cases at H/dp 8 (each at its own dp) and one at H/dp 4.9
+    rs = [coupled("kobe_T1.15_A50.5_h0.40", 0.0164, 0.1318, +2.0, 1500.0),
+          coupled("kobe_T1.15_A50.5_h0.75", 0.0227, 0.1820, -4.0, 1800.0),
+          coupled("kobe_T1.15_A50.5_h1.10", 0.0247, 0.1983, +6.0, 2700.0),
+          coupled("kobe_T1.15_A50.5_h0.40", 0.027, 0.1318, +1.0, 390.0),
+          _fake_sph_result(lambda x: 0.8)]
+    pts = chart_points(rs)
+    assert [p["tier"] for p in pts] == ["sph", "coupled", "coupled"]
+    eight = next(p for p in pts if p["group"].startswith("coupled H/dp=8"))
+    assert (eight["cases"], eight["mean"], eight["min"], eight["max"]) == (3, 4.0, 2.0, 6.0)
+    assert eight["cpu_seconds"] == pytest.approx(2000.0)
+    assert eight["group"] == "coupled H/dp=8 coefh1.2-fourtakas"
+    five = next(p for p in pts if p["group"].startswith("coupled H/dp=5"))
+    assert (five["cases"], five["mean"], five["cpu_seconds"]) == (1, 1.0, 390.0)
+    assert error_vs_cost(tmp_path / "c.png", rs).stat().st_size > 10_000
+
+
 def _tiny_variant(tmp_path, name, box: bool):
     """configs/tiny.toml with a gauge over x = 1.05 m and, if ``box``, a 0.3 m x 0.05 m box under it."""
     from wavegym.scene import shipped_scene_dir

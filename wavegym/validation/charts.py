@@ -5,7 +5,7 @@ from pathlib import Path
 from typing import Sequence
 
 from .cache import CaseCache
-from .table5 import PAPER_SPH_GPU_HOURS, PAPER_SPH_MAX_ERROR, PAPER_SPH_MEAN_ERROR, group_label, summarise
+from .table5 import PAPER_SPH_GPU_HOURS, PAPER_SPH_MAX_ERROR, PAPER_SPH_MEAN_ERROR, group_label
 
 
 def load_results(outs) -> list[dict]:
@@ -28,18 +28,34 @@ def table5_results(results: Sequence[dict]) -> list[dict]:
     return [r for r in results if r.get("exp_amplitude") is not None and not r.get("spec", {}).get("only_gauges")]
 
 
+def chart_group(r: dict) -> str:
+    """A result's point on the chart: its tier x resolution (x numerics), as in the tables, except
+    the coupled tier's, whose cases each run at the dp that gives their own wave the same number of
+    particles per height: one point per H/dp (rounded) over the cases."""
+    label = group_label(r)
+    if r.get("tier") == "coupled" and r.get("H_over_dp"):
+        head, _, tail = label.partition(" mm")
+        return f"coupled H/dp={r['H_over_dp']:.0f}{tail}" if head.startswith("coupled dp=") else label
+    return label
+
+
 def chart_points(results: Sequence[dict]) -> list[dict]:
-    """The error-vs-cost chart's points: per tier x resolution (x numerics), the mean CPU-seconds
+    """The error-vs-cost chart's points: per chart group (:func:`chart_group`), the mean CPU-seconds
     per case and the mean, smallest and largest |error| over its cases."""
-    rs = table5_results(results)
+    import statistics
+
+    groups: dict = {}
+    for r in table5_results(results):
+        groups.setdefault(chart_group(r), []).append(r)
     points = []
-    for g in summarise(rs):
-        if g["mean_abs_error_pct"] is None:
+    for label, rs in groups.items():
+        errs = [abs(r["error_pct"]) for r in rs if r.get("error_pct") is not None]
+        if not errs:
             continue
-        errs = [abs(r["error_pct"]) for r in rs if group_label(r) == g["group"] and r.get("error_pct") is not None]
-        points.append({"group": g["group"], "tier": g["tier"], "cases": g["with_amplitude"],
-                       "cpu_seconds": g["mean_cpu_seconds"], "mean": g["mean_abs_error_pct"],
-                       "min": min(errs), "max": max(errs)})
+        points.append({"group": label, "tier": rs[0]["tier"], "cases": len(errs), "dp": rs[0]["dp"],
+                       "cpu_seconds": statistics.fmean(r["cpu_seconds"] for r in rs),
+                       "mean": statistics.fmean(errs), "min": min(errs), "max": max(errs)})
+    points.sort(key=lambda g: ({"linear": 0, "coupled": 2}.get(g["tier"], 1), -(g["dp"] or 0)))
     return points
 
 
