@@ -51,6 +51,8 @@ def test_two_tiers_differ_by_the_arriving_height_and_the_shape(tmp_path):
     assert box["crest_run"] == pytest.approx(0.052 * 1.2, rel=2e-3)
     assert box["crest_diff_pct"] == pytest.approx(100 * (1.04 * 1.2 / 1.1 - 1), abs=0.1)
     assert box["crest_over_incident_diff_pct"] == pytest.approx(100 * (1.2 / 1.1 - 1), abs=0.1)
+    assert up["crest_over_height_ref"] == pytest.approx(1.1 / 2.0, rel=2e-3)  # trough 1 - 0.1
+    assert box["crest_over_height_diff_pct"] == pytest.approx(100 * (1.2 / 2.0 / (1.1 / 2.0) - 1), abs=0.1)
     assert box["skewness_diff"] == pytest.approx(_skewness(0.2) - _skewness(0.1), abs=0.01)
     assert abs(box["asymmetry_diff"]) < 0.01  # both symmetric front and back
     md = O.tiers_markdown(res, command="wavegym validate obstacle-tiers run ref")

@@ -135,7 +135,8 @@ def compare_tiers(run_dir, ref_dir, probes: Optional[Sequence[str]] = None,
     depend on the height the wave arrives with (the full SPH tank loses some on its way from the
     piston, the coupled window gets the linear tier's); ``crest_over_incident`` divides the crest by
     the height at the ``incident`` gauge (default: the elevation gauge nearest the piston) of the
-    same run, and skewness and asymmetry are normalised by the wave's own variance.
+    same run, ``crest_over_height`` by the height at the gauge itself, and skewness and asymmetry are
+    normalised by the wave's own variance.
     """
     run, rnames, rt, rv = _read_run(run_dir)
     ref, fnames, ft, fv = _read_run(ref_dir)
@@ -171,7 +172,8 @@ def compare_tiers(run_dir, ref_dir, probes: Optional[Sequence[str]] = None,
     for r in rows:
         for tag in ("run", "ref"):
             r[f"crest_over_incident_{tag}"] = r[f"crest_{tag}"] / by[incident][f"height_{tag}"]
-        for k in ("height", "crest", "crest_over_incident"):
+            r[f"crest_over_height_{tag}"] = r[f"crest_{tag}"] / r[f"height_{tag}"]
+        for k in ("height", "crest", "crest_over_incident", "crest_over_height"):
             r[f"{k}_diff_pct"] = 100.0 * (r[f"{k}_run"] / r[f"{k}_ref"] - 1.0)
         for k in ("skewness", "asymmetry"):
             r[f"{k}_diff"] = r[f"{k}_run"] - r[f"{k}_ref"]
@@ -187,15 +189,16 @@ def tiers_markdown(result: dict, command: str = "", run_label: str = "", ref_lab
     fl = ref_label or result["ref"]["tier"] or "reference"
     lines = [f"Made by `{command}`." if command else "", "",
              f"| gauge | x (m) | window (s) | H {rl} / {fl} (mm) | H diff | crest {rl} / {fl} (mm) | crest diff "
-             f"| crest / H at {result['incident']} {rl} / {fl} | diff | skewness {rl} / {fl} | diff "
-             f"| asymmetry {rl} / {fl} | diff |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             f"| crest / H at {result['incident']} {rl} / {fl} | diff | crest / H {rl} / {fl} | diff "
+             f"| skewness {rl} / {fl} | diff | asymmetry {rl} / {fl} | diff |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         mm = lambda k: f"{1e3 * r[k + '_run']:.1f} / {1e3 * r[k + '_ref']:.1f}"
         nd = lambda k: f"{r[k + '_run']:.3f} / {r[k + '_ref']:.3f}"
         lines.append(f"| {r['probe']} | {r['x']:g} | {r['t_start']:.1f}-{r['t_end']:.1f} | {mm('height')} | "
                      f"{r['height_diff_pct']:+.1f} % | {mm('crest')} | {r['crest_diff_pct']:+.1f} % | "
-                     f"{nd('crest_over_incident')} | {r['crest_over_incident_diff_pct']:+.1f} % | {nd('skewness')} | "
+                     f"{nd('crest_over_incident')} | {r['crest_over_incident_diff_pct']:+.1f} % | {nd('crest_over_height')} | "
+                     f"{r['crest_over_height_diff_pct']:+.1f} % | {nd('skewness')} | "
                      f"{r['skewness_diff']:+.3f} | {nd('asymmetry')} | {r['asymmetry_diff']:+.3f} |")
     lines += ["", "| run | tier | particles | steps | particle-steps | wall (s) |", "|---|---|---|---|---|---|"]
     for tag, label in (("run", rl), ("ref", fl)):
@@ -208,5 +211,6 @@ def tiers_markdown(result: dict, command: str = "", run_label: str = "", ref_lab
     lines += ["", "Each gauge over the overlap of the two runs' steady windows; diff: "
               f"{rl} against {fl} (relative for heights and crests, absolute for skewness and asymmetry). "
               f"crest / H at {result['incident']}: the crest over the height of the same run at the gauge "
-              "nearest the piston, which takes out the height the wave arrives with."]
+              "nearest the piston, which takes out the height the wave arrives with; crest / H: over the "
+              "height at the gauge itself."]
     return "\n".join(lines).lstrip("\n") + "\n"
