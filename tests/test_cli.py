@@ -211,6 +211,8 @@ def test_run_sph_on_the_tiny_tank(tmp_path, capsys):
     # steps within 10 % of the planner's estimate for the moving part
     moving_steps = p.est_steps * p.duration / (p.duration + p.sph_config.settle_run_time)
     assert s["cost"]["steps"] == pytest.approx(moving_steps, rel=0.1)
+    # CPU seconds of every thread: some, and at most the wall time on each of the machine's cores
+    assert 0 < s["cost"]["cpu_seconds"] <= s["cost"]["wall_seconds"] * (os.cpu_count() or 1) * 1.05
     _, t, v = read_probes_csv(tmp_path / "probes.csv")
     assert len(t) == 21 and np.all(np.isfinite(v))
     # the bottom sensor reads the hydrostatic 981 Pa within 5 % before the wave arrives

@@ -330,7 +330,7 @@ def steady_amplitudes(t, values, probes: Sequence[Probe], windows: Iterable, lin
 
 def make_summary(scene, plan, *, t, values, wall_seconds: float, steps: int, particles: int,
                  stopped_early: bool = False, diverged: Optional[str] = None, model: str = "",
-                 extra: Optional[Mapping] = None) -> dict:
+                 extra: Optional[Mapping] = None, cpu_seconds: Optional[float] = None) -> dict:
     """The run's summary.json content: scene, plan, steady amplitudes, cost, versions."""
     try:
         steady = steady_amplitudes(t, values, scene.probes, plan.steady_windows, plan.linear_amplitudes)
@@ -352,6 +352,8 @@ def make_summary(scene, plan, *, t, values, wall_seconds: float, steps: int, par
         "steady_amplitudes": steady,
         "cost": {
             "wall_seconds": wall_seconds,
+            # the process's CPU time over the run (every thread; the settle and compilation included)
+            "cpu_seconds": cpu_seconds,
             "steps": int(steps),
             "particles": int(particles),
             "particle_steps": particle_steps,

@@ -336,6 +336,7 @@ class _Run:
 
         progress = Progress(plan.duration, model.n_particles, enabled=not self.quiet)
         wall0 = time.perf_counter()
+        self._cpu0 = time.process_time()
         status, diverged, diverged_at = "running", None, None
         cfg = getattr(model, "config", None)
         csv = ProbeCSV(self.csv_path, scene.probes, depth=scene.depth,
@@ -450,7 +451,8 @@ class _Run:
             extra["window"] = {**self.plan.window.to_dict(), "sph_start": getattr(model, "sph_start", None)}
         summary = make_summary(self.scene, self.plan, t=t, values=v, wall_seconds=wall, steps=model.steps,
                                particles=model.n_particles, stopped_early=status != COMPLETED,
-                               diverged=diverged, model=self.plan.tier, extra=extra)
+                               diverged=diverged, model=self.plan.tier, extra=extra,
+                               cpu_seconds=time.process_time() - self._cpu0)
         write_summary(self.summary_path, summary)
 
     def _plot(self, t, v) -> Path:
