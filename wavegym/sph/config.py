@@ -77,6 +77,7 @@ class SPHConfig:
     shifting: str = default("shifting")
     shifting_coef: float = default("shifting_coef")
     shifting_surface: float = default("shifting_surface")
+    settle_coefh: float = default("settle_coefh")
 
     def __post_init__(self):
         def need(cond, name, msg):
@@ -110,6 +111,8 @@ class SPHConfig:
             need(0.125 * self.h ** 2 / self.laminar_nu >= self.cfl * self.h / self.c0, "laminar_nu",
                  f"needs a time step below 0.125 h^2 / nu = {0.125 * self.h ** 2 / self.laminar_nu:.3g} s, shorter "
                  f"than cfl h / c0 = {self.cfl * self.h / self.c0:.3g} s; the solver's limits do not include it")
+        need(self.settle_coefh == 0 or 0.5 <= self.settle_coefh <= self.coefh, "settle_coefh",
+             f"must be 0 (the run's coefh) or in [0.5, coefh = {self.coefh:g}] (the neighbour grid is the run's)")
         need(self.boundary_slip == "no-slip" or self.boundary == "mdbc", "boundary_slip",
              "free-slip needs boundary = 'mdbc' (the dynamic boundary has no ghost velocity to mirror)")
         if self.fluid_length is not None:
@@ -142,6 +145,11 @@ class SPHConfig:
         return self.coefh * math.sqrt(2.0) * self.dp
 
     @property
+    def settle_h(self) -> float:
+        """Smoothing length of the settle (``settle_coefh``; the run's h where it is 0)."""
+        return (self.settle_coefh or self.coefh) * math.sqrt(2.0) * self.dp
+
+    @property
     def c0(self) -> float:
         return self.coefsound * math.sqrt(self.gravity * self.depth)
 
@@ -164,7 +172,7 @@ class SPHConfig:
         """The settle as seconds of steps at c0: the first two phases, run at settle_c0, take
         steps settle_c0 / c0 times as many per second (the planner's cost)."""
         (t1, _), (t2, _), (t3, _) = self.settle_phases()
-        return (t1 + t2) * self.settle_c0 / self.c0 + t3
+        return ((t1 + t2) * self.settle_c0 / self.c0 + t3) * self.h / self.settle_h
 
     def settle_phases(self) -> list[tuple[float, float]]:
         """(duration s, velocity relaxation rate 1/s) of the settle's three phases."""

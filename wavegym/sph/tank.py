@@ -248,6 +248,7 @@ class SPHTank(WaveModel):
         # gap, would push particles through the wall; DBC's continuity stops them
         boundary_on, self.solver.boundary_on = self.solver.boundary_on, 0
         try:
+            self._set_smoothing(cfg.settle_h)
             self._set_sound_speed(cfg.settle_c0)
             for k, (duration, beta) in enumerate(phases):
                 if k == len(phases) - 1:
@@ -261,6 +262,7 @@ class SPHTank(WaveModel):
             self.motion = motion
             self.solver.boundary_on = boundary_on
             self._set_sound_speed(cfg.c0)
+            self._set_smoothing(cfg.h)
         self.settle_steps = self._steps
         self.max_density_variation = 0.0  # the settle's, at its own sound speed, is not the run's
         self._t = 0.0
@@ -282,6 +284,14 @@ class SPHTank(WaveModel):
         p = C.B * ((self.solver.snapshot()["rho"] / C.rho0) ** C.gamma - 1.0)
         self.solver.write({"rho": C.rho0 * np.maximum(1.0 + p / B, 1e-6) ** (1.0 / C.gamma)})
         self.solver.constants = C._replace(c0=float(c0), B=float(B))
+
+    def _set_smoothing(self, h: float) -> None:
+        """Step with the smoothing length h from now on (a settle at ``settle_coefh``; the neighbour
+        grid, sized for the run's h, covers any shorter one)."""
+        if h == self.h:
+            return
+        self.h = h
+        self.solver.constants = self.solver.constants._replace(h=float(h), alpha_d=float(alpha_d_2d(h)))
 
     def _snapshot(self) -> dict:
         """Host copies of the particle state (x, z, u, w, rho, kind, pid) in the solver's order."""
