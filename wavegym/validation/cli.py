@@ -10,6 +10,7 @@ import json
 import shlex
 import sys
 from pathlib import Path
+from typing import Optional
 
 DEFAULT_OUT = Path("runs") / "validation"
 
@@ -320,17 +321,23 @@ def _bench_chart(args) -> int:
     return 0
 
 
+def _gauges_and_out(args, run) -> tuple[Optional[list[str]], Path]:
+    """--probes as a list (None: every gauge), and --out (default: the folder holding ``run``), made."""
+    probes = [p.strip() for p in args.probes.split(",") if p.strip()] if args.probes else None
+    out = args.out if args.out is not None else Path(run).parent
+    out.mkdir(parents=True, exist_ok=True)
+    return probes, out
+
+
 def _obstacle(args) -> int:
     from . import obstacle as O
 
-    probes = [p.strip() for p in args.probes.split(",") if p.strip()] if args.probes else None
+    probes, out = _gauges_and_out(args, args.box_run)
     try:
         rows = O.compare(args.box_run, args.flat_run, probes)
     except O.RunFolderError as e:
         print(f"wavegym validate obstacle: {e}", file=sys.stderr)
         return 2
-    out = args.out if args.out is not None else Path(args.box_run).parent
-    out.mkdir(parents=True, exist_ok=True)
     md = out / "obstacle.md"
     md.write_text(O.markdown(rows, command=_command_line()), encoding="utf-8")
     for r in rows:
@@ -347,14 +354,12 @@ def _obstacle(args) -> int:
 def _obstacle_tiers(args) -> int:
     from . import obstacle as O
 
-    probes = [p.strip() for p in args.probes.split(",") if p.strip()] if args.probes else None
+    probes, out = _gauges_and_out(args, args.run)
     try:
         result = O.compare_tiers(args.run, args.reference, probes, incident=args.incident)
     except O.RunFolderError as e:
         print(f"wavegym validate obstacle-tiers: {e}", file=sys.stderr)
         return 2
-    out = args.out if args.out is not None else Path(args.run).parent
-    out.mkdir(parents=True, exist_ok=True)
     md = out / "obstacle_tiers.md"
     md.write_text(O.tiers_markdown(result, command=_command_line()), encoding="utf-8")
     for r in result["rows"]:

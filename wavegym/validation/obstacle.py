@@ -38,18 +38,25 @@ def _read_run(folder: Path) -> tuple[dict, list[str], object, object]:
     return summary, names, t, v
 
 
+def _common_gauges(kinds: dict, names: Sequence[str], other: Sequence[str], probes, dir_a, dir_b) -> list[str]:
+    """The elevation gauges (in ``names``' order) recorded in both runs, or the ``probes`` asked for,
+    each of which must be one of them."""
+    wanted = [n for n in names if kinds.get(n, {}).get("kind") == "elevation" and n in other]
+    if probes:
+        missing = [p for p in probes if p not in wanted]
+        if missing:
+            raise RunFolderError(f"gauge(s) {', '.join(missing)} not recorded as elevation in both {dir_a} "
+                                 f"and {dir_b} (both have: {', '.join(wanted) or 'none'})")
+        wanted = list(probes)
+    return wanted
+
+
 def compare(box_dir, flat_dir, probes: Optional[Sequence[str]] = None) -> list[dict]:
     """One row per elevation gauge in both runs: shape with the box, without, and the change."""
     box, bnames, bt, bv = _read_run(box_dir)
     flat, fnames, ft, fv = _read_run(flat_dir)
     kinds = {p["name"]: p for p in box.get("probes", [])}
-    wanted = [n for n in bnames if kinds.get(n, {}).get("kind") == "elevation" and n in fnames]
-    if probes:
-        missing = [p for p in probes if p not in wanted]
-        if missing:
-            raise RunFolderError(f"gauge(s) {', '.join(missing)} not recorded as elevation in both {box_dir} "
-                                 f"and {flat_dir} (both have: {', '.join(wanted) or 'none'})")
-        wanted = list(probes)
+    wanted = _common_gauges(kinds, bnames, fnames, probes, box_dir, flat_dir)
     rows = []
     for name in wanted:
         w = box.get("steady_amplitudes", {}).get(name)
@@ -141,13 +148,7 @@ def compare_tiers(run_dir, ref_dir, probes: Optional[Sequence[str]] = None,
     run, rnames, rt, rv = _read_run(run_dir)
     ref, fnames, ft, fv = _read_run(ref_dir)
     kinds = {p["name"]: p for p in ref.get("probes", [])}
-    wanted = [n for n in fnames if kinds.get(n, {}).get("kind") == "elevation" and n in rnames]
-    if probes:
-        missing = [p for p in probes if p not in wanted]
-        if missing:
-            raise RunFolderError(f"gauge(s) {', '.join(missing)} not recorded as elevation in both {run_dir} "
-                                 f"and {ref_dir} (both have: {', '.join(wanted) or 'none'})")
-        wanted = list(probes)
+    wanted = _common_gauges(kinds, fnames, rnames, probes, ref_dir, run_dir)
     if not wanted:
         raise RunFolderError(f"{run_dir} and {ref_dir} have no elevation gauge in common")
     incident = incident or min(wanted, key=lambda n: kinds[n]["x"])
