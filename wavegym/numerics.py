@@ -151,7 +151,8 @@ FIELDS: tuple[Field, ...] = (
     Field("shifting_surface", 1.5, "the Fickian shifting moves a particle only along the free surface where the "
           "divergence of position (2 in a full support) is below this", gt=0, le=2.0),
     # still water settled at coefh 1.5 keeps moving 0.2 dp a second and more after the settle; settled
-    # at 1.2 and run at 1.5 it moves 0.13 dp and does not grow (docs/notes/training-numerics.md)
+    # at 1.2 and run at 1.5 it moves 0.12-0.15 dp, and its pressures are within 2 % of hydrostatic
+    # (docs/notes/training-numerics.md)
     Field("settle_coefh", 0.0, "smoothing length coefficient of the settle, at most coefh (0: the run's coefh)",
           ge=0),
 )

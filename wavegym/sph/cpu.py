@@ -204,8 +204,6 @@ class Neighbours(NamedTuple):
     #: the positions at the build
     xb: object
     zb: object
-    #: the largest squared move and squared speed of each chunk since the build (scratch)
-    moved: object
     #: listed[0] = 1 while the list holds the pairs of the particles' present order
     listed: object
     #: (2h + skin)^2 and skin / 2; on = 0: no list (a sort every sort_every steps, cells searched)
@@ -215,10 +213,15 @@ class Neighbours(NamedTuple):
 
 
 @jit
-def _moved_of_chunk(c, n, P, N):
+def moved_most(P, N, dt_max):
+    """How far a particle may be from where the list was built at this step's second force
+    evaluation: the largest move since the build plus the largest speed times dt_max (a step's
+    midpoint is half a step of at most dt_max away; twice that covers the piston's own
+    acceleration).  NaN if a position or velocity is NaN.  On the calling thread, like every
+    pass over the list: it is kept only below LIST_BELOW <= SERIAL_BELOW particles."""
     m = 0.0
     v = 0.0
-    for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+    for i in range(P.x.shape[0]):
         dx = P.x[i] - N.xb[i]
         dz = P.z[i] - N.zb[i]
         d2 = dx * dx + dz * dz
@@ -227,69 +230,26 @@ def _moved_of_chunk(c, n, P, N):
         v2 = P.u[i] * P.u[i] + P.w[i] * P.w[i]
         if not v2 <= v:
             v = v2
-    N.moved[c, 0] = m
-    N.moved[c, 1] = v
-
-
-@pjit
-def moved_most(P, N, dt_max):
-    """How far a particle may be from where the list was built at this step's second force
-    evaluation: the largest move since the build plus the largest speed times dt_max (a step's
-    midpoint is half a step of at most dt_max away; twice that covers the piston's own
-    acceleration).  NaN if a position or velocity is NaN."""
-    n = P.x.shape[0]
-    if n < SERIAL_BELOW:
-        for c in range(n_chunks(n)):
-            _moved_of_chunk(c, n, P, N)
-    else:
-        for c in prange(n_chunks(n)):
-            _moved_of_chunk(c, n, P, N)
-    m = 0.0
-    v = 0.0
-    for c in range(n_chunks(n)):
-        if not N.moved[c, 0] <= m:
-            m = N.moved[c, 0]
-        if not N.moved[c, 1] <= v:
-            v = N.moved[c, 1]
     return math.sqrt(m) + dt_max * math.sqrt(v)
 
 
 @jit
-def _pairs_of_chunk(c, n, P, G, cell, N, fill):
-    pairs_listed_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, G, cell, N.r_list2, N.start, N.pairs, fill)
-
-
-@pjit
 def build_neighbours(P, G, cell, N):
-    """The list of the present sort: counted, summed, filled (each particle's pairs are its own:
-    no thread writes another's).  Returns 0, or the pairs it needs where they do not fit (the
-    list is then left invalid)."""
+    """The list of the present sort: counted, summed, filled.  Returns 0, or the pairs it needs
+    where they do not fit (the list is then left invalid)."""
     n = P.x.shape[0]
     N.listed[0] = 0
-    if n < SERIAL_BELOW:
-        for c in range(n_chunks(n)):
-            _pairs_of_chunk(c, n, P, G, cell, N, 0)
-    else:
-        for c in prange(n_chunks(n)):
-            _pairs_of_chunk(c, n, P, G, cell, N, 0)
     start = N.start
+    pairs_listed_over(0, n, 1, P, G, cell, N.r_list2, start, N.pairs, 0)
     start[0] = 0
     for a in range(n):
         start[a + 1] += start[a]
     if start[n] > N.pairs.shape[0]:
         return start[n]
-    if n < SERIAL_BELOW:
-        for c in range(n_chunks(n)):
-            _pairs_of_chunk(c, n, P, G, cell, N, 1)
-            for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-                N.xb[i] = P.x[i]
-                N.zb[i] = P.z[i]
-    else:
-        for c in prange(n_chunks(n)):
-            _pairs_of_chunk(c, n, P, G, cell, N, 1)
-            for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-                N.xb[i] = P.x[i]
-                N.zb[i] = P.z[i]
+    pairs_listed_over(0, n, 1, P, G, cell, N.r_list2, start, N.pairs, 1)
+    for i in range(n):
+        N.xb[i] = P.x[i]
+        N.zb[i] = P.z[i]
     N.listed[0] = 1
     return 0
 
@@ -655,7 +615,7 @@ def _stale_with_imports(*kernels) -> None:
             cache_file._source_stamp = (cache_file._source_stamp, sources)
 
 
-_stale_with_imports(_moved_of_chunk, moved_most, _pairs_of_chunk, build_neighbours, _pair_block, cell_ids,
+_stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
                     boundary_densities, ghosts, shift, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
@@ -686,7 +646,7 @@ class CpuSolver(Solver):
         self._limits = np.zeros((max(1, n_chunks(n)), 4))
         self._odd = Rates(*(np.zeros(n, self.rate_dtype) for _ in range(4)))
         self._neighbours = Neighbours(np.zeros(n + 1, np.int64), np.zeros(0, np.uint32), np.zeros(0), np.zeros(0),
-                                      np.zeros((max(1, n_chunks(n)), 2)), np.zeros(1, np.int64), 0.0, 0.0, 0)
+                                      np.zeros(1, np.int64), 0.0, 0.0, 0)
 
     def set_neighbour_skin(self, skin: float) -> None:
         """Keep the pair loop's neighbours in a list over steps, out to 2h + skin (m), below
@@ -777,5 +737,5 @@ class CpuSolver(Solver):
     def _scratch(self) -> list:
         N = self._neighbours
         return [self.cid, self.cell, self._blocks, self._nblocks, self.perm, self.cell_start, self._cursor,
-                self._iscratch, self._kscratch, self._limits, *self._odd, N.start, N.pairs, N.xb, N.zb, N.moved]
+                self._iscratch, self._kscratch, self._limits, *self._odd, N.start, N.pairs, N.xb, N.zb]
 
