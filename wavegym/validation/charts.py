@@ -33,9 +33,9 @@ def chart_group(r: dict) -> str:
     the coupled tier's, whose cases each run at the dp that gives their own wave the same number of
     particles per height: one point per H/dp (rounded) over the cases."""
     label = group_label(r)
-    if r.get("tier") == "coupled" and r.get("H_over_dp"):
-        head, _, tail = label.partition(" mm")
-        return f"coupled H/dp={r['H_over_dp']:.0f}{tail}" if head.startswith("coupled dp=") else label
+    resolution = f"coupled dp={r['dp'] * 1e3:g} mm" if r.get("dp") else None
+    if r.get("tier") == "coupled" and r.get("H_over_dp") and resolution and label.startswith(resolution):
+        return f"coupled H/dp={r['H_over_dp']:.0f}" + label[len(resolution):]
     return label
 
 
