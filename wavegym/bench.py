@@ -180,18 +180,22 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
         tank._run(tank.time + 1.0, moving=moving, max_steps=warmup_steps)
     sync = getattr(tank, "synchronize", lambda: None)  # the GPU runs ahead of the host
     sync()
-    rates, secs = [], []
+    rates, secs, cpu_rates, busy = [], [], [], []
     evals = []
     for _ in range(repeat):
         s0, e0 = tank.steps, tank.force_evaluations
+        c0 = time.process_time()  # every thread of the process: what a run costs the machine
         t0 = time.perf_counter()
         tank._run(tank.time + 1.0, moving=moving, max_steps=steps)
         sync()
         el = time.perf_counter() - t0
+        cpu_el = time.process_time() - c0
         n_steps = tank.steps - s0
         secs.append(el)
         evals.append((tank.force_evaluations - e0) / n_steps)
         rates.append(tank.n_particles * n_steps / el)
+        cpu_rates.append(tank.n_particles * n_steps / max(cpu_el, 1e-9))
+        busy.append(cpu_el / el)
     return {
         "case": name,
         "backend": backend,
@@ -206,6 +210,9 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
         "particle_steps_per_s": statistics.median(rates),
         "particle_steps_per_s_min": min(rates),
         "particle_steps_per_s_max": max(rates),
+        # per CPU-second of the whole process (all its threads), and the cores it kept busy on average
+        "particle_steps_per_cpu_s": statistics.median(cpu_rates),
+        "cores_busy": statistics.median(busy),
         # counted: 2 for both schemes (Symplectic: start and midpoint; Verlet: start and after the drift)
         "force_evaluations_per_step": statistics.median(evals),
         "bytes_per_particle": tank.memory_bytes() / tank.n_particles,
@@ -301,7 +308,8 @@ def run(args: argparse.Namespace) -> int:
         results.append(r)
         if not args.json:
             print(f"{_head(r)} {r['particle_steps_per_s'] / 1e6:6.2f} M particle-steps/s (median of {r['repeat']}, "
-                  f"min {r['particle_steps_per_s_min'] / 1e6:.2f}, max {r['particle_steps_per_s_max'] / 1e6:.2f}) "
+                  f"min {r['particle_steps_per_s_min'] / 1e6:.2f}, max {r['particle_steps_per_s_max'] / 1e6:.2f}), "
+                  f"{r['particle_steps_per_cpu_s'] / 1e6:.2f} M per CPU-second ({r['cores_busy']:.2f} cores busy), "
                   f"{r['bytes_per_particle']:.0f} B/particle", flush=True)
     if which in ("all", "env"):
         for scene in ENV_SCENES[:1] if args.quick else ENV_SCENES:
