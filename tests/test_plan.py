@@ -334,3 +334,20 @@ def test_default_scene_expected_height_against_its_measured_run():
     old = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.01, coefsound=20.0)
     assert 0.65 < old.ratio < 0.75 and old.viscous < old.numerical
     assert scene.numerics.dp == 0.02
+
+
+def test_the_neighbour_list_skin_outlasts_twenty_steps_at_the_piston_velocity_limit():
+    """skin = 2 x 20 steps x v cfl / c0 (in h), within [0.1, 0.3]: the training scene's 0.5 m/s piston at
+    c0 = 14 sqrt(g 0.3) = 24.0 m/s and cfl 0.25 gives 0.208; a slow piston keeps the 0.1 floor, a fast one
+    the 0.3 cap; the planned tank carries it."""
+    from wavegym.plan import neighbour_skin
+    from wavegym.sph.config import SPHConfig
+
+    cfg = SPHConfig(length=4.0, depth=0.3, dp=0.02, coefsound=14.0)
+    assert cfg.c0 == pytest.approx(24.02, abs=0.01) and cfg.cfl == 0.25
+    assert neighbour_skin(cfg, 0.5) == pytest.approx(2 * 20 * 0.5 * 0.25 / cfg.c0, rel=1e-12)
+    assert neighbour_skin(cfg, 0.5) == pytest.approx(0.208, abs=5e-4)
+    assert neighbour_skin(cfg, 0.05) == 0.1
+    assert neighbour_skin(cfg, 5.0) == 0.3
+    p = plan(load_scene("training"), model="sph")
+    assert p.sph_config.neighbour_skin == pytest.approx(neighbour_skin(p.sph_config, 0.5), rel=1e-12)

@@ -663,13 +663,31 @@ def domain_rule(scene: Scene, wave: Optional[Wave]) -> Decision:
     return d
 
 
+#: the CPU's neighbour list is sized (its skin) to outlast this many steps of particles moving at the
+#: piston's velocity limit: an env's piston moving at full speed rebuilt a 0.1 h list every few steps
+#: (docs/notes/env-step-speed.md)
+LIST_KEPT_STEPS = 20
+#: the skin's bounds (fractions of h): below, rebuilding costs more than it saves; above, the pairs
+#: listed beyond 2h cost more than the rebuilds they save
+NEIGHBOUR_SKIN_RANGE = (0.1, 0.3)
+
+
+def neighbour_skin(cfg: SPHConfig, velocity: float) -> float:
+    """The neighbour list's skin (in h) that particles moving at ``velocity`` (m/s) take LIST_KEPT_STEPS
+    steps to cross half of: a step (cfl h / c0) moves them velocity cfl / c0 of h."""
+    lo, hi = NEIGHBOUR_SKIN_RANGE
+    return min(max(2.0 * LIST_KEPT_STEPS * velocity * cfg.cfl / cfg.c0, lo), hi)
+
+
 def sph_config(scene: Scene, dp: float, domain: float, damping: float) -> SPHConfig:
-    """The SPH tank the plan describes: the planned geometry and resolution, the scene's numerics."""
+    """The SPH tank the plan describes: the planned geometry and resolution, the scene's numerics, the
+    neighbour list's skin for the piston's velocity limit (:func:`neighbour_skin`)."""
     kwargs = dict(length=domain, depth=scene.depth, dp=dp, probes=tuple(scene.probes), obstacle=scene.obstacle,
                   damping_length=damping, output_dt=scene.output.dt, piston_travel=scene.piston.stroke_limit)
     kwargs.update(scene.numerics.sph_overrides())
     try:
-        return SPHConfig(**kwargs)
+        cfg = SPHConfig(**kwargs)
+        return dataclasses.replace(cfg, neighbour_skin=neighbour_skin(cfg, scene.piston.velocity_limit))
     except ValueError as e:
         raise SceneError(f"{scene.source}: the planned SPH tank is invalid: {e}") from e
 
