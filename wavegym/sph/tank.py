@@ -64,6 +64,10 @@ def code_fingerprint() -> str:
     return source_fingerprint(SOURCE_ENTRY)
 
 
+#: the neighbour list's skin (in h) during the settle: still water, whose particles creep; the run's
+#: skin is sized for its piston (wavegym.plan.neighbour_skin)
+SETTLE_NEIGHBOUR_SKIN = 0.1
+
 class SPHTank(WaveModel):
     """A 2-D weakly compressible delta-SPH tank with a piston at x = 0.
 
@@ -132,7 +136,9 @@ class SPHTank(WaveModel):
         if cfg.gradient_correction != "none":
             self.solver.set_correction(GRADIENT_CORRECTIONS.index(cfg.gradient_correction),
                                        cfg.gradient_correction_surface, cfg.gradient_correction_max)
-        if cfg.boundary != "mdbc" and cfg.shifting == "none":
+        #: the pair loop keeps a neighbour list (not with mDBC or shifting, whose searches sort every step)
+        self._listed = cfg.boundary != "mdbc" and cfg.shifting == "none"
+        if self._listed:
             self.solver.set_neighbour_skin(cfg.neighbour_skin * self.h)
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
@@ -254,6 +260,8 @@ class SPHTank(WaveModel):
         boundary_on, self.solver.boundary_on = self.solver.boundary_on, 0
         try:
             self._set_smoothing(cfg.settle_h)
+            if self._listed:  # still water barely moves: the run's skin is sized for its piston
+                self.solver.set_neighbour_skin(min(cfg.neighbour_skin, SETTLE_NEIGHBOUR_SKIN) * cfg.settle_h)
             self._set_sound_speed(cfg.settle_c0)
             for k, (duration, beta) in enumerate(phases):
                 if k == len(phases) - 1:
@@ -268,6 +276,8 @@ class SPHTank(WaveModel):
             self.solver.boundary_on = boundary_on
             self._set_sound_speed(cfg.c0)
             self._set_smoothing(cfg.h)
+            if self._listed:
+                self.solver.set_neighbour_skin(cfg.neighbour_skin * cfg.h)
         self.settle_steps = self._steps
         self.max_density_variation = 0.0  # the settle's, at its own sound speed, is not the run's
         self._t = 0.0
