@@ -241,8 +241,9 @@ def test_bench_json_reports_the_issue_case_and_memory(capsys):
         assert r["bytes_per_particle"] + plan.SPH_COPY_BYTES_PER_PARTICLE <= plan.SPH_BYTES_PER_PARTICLE
         assert r["bytes_per_particle"] > 0.7 * plan.SPH_BYTES_PER_PARTICLE  # the figure is not far above either
         assert r["particle_steps_per_s"] > 0 and r["steps"] == 2
-        # per CPU-second of all the process's threads: no more than a thread per core's worth of work
-        assert 0.05 < r["cores_busy"] <= r["threads"] * 1.05 + 0.05
+        # per CPU-second of all the process's threads: the calling thread works throughout (the others'
+        # CPU time is accounted in scheduler ticks, too coarse for an upper bound over two steps)
+        assert r["cores_busy"] > 0.5
         assert r["particle_steps_per_cpu_s"] == pytest.approx(r["particle_steps_per_s"] / r["cores_busy"], rel=1e-9)
         # how the threads waited is part of the record (import wavegym sets a policy where none is set)
         assert r["thread_wait"] == {k: os.environ.get(k) for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
