@@ -24,9 +24,9 @@ the probes, the piston's table: Python).
 from __future__ import annotations
 
 import argparse
-import os
 import json
 import math
+import os
 import statistics
 import sys
 import time

@@ -68,6 +68,7 @@ def code_fingerprint() -> str:
 #: skin is sized for its piston (wavegym.plan.neighbour_skin)
 SETTLE_NEIGHBOUR_SKIN = 0.1
 
+
 class SPHTank(WaveModel):
     """A 2-D weakly compressible delta-SPH tank with a piston at x = 0.
 
@@ -138,8 +139,7 @@ class SPHTank(WaveModel):
                                        cfg.gradient_correction_surface, cfg.gradient_correction_max)
         #: the pair loop keeps a neighbour list (not with mDBC or shifting, whose searches sort every step)
         self._listed = cfg.boundary != "mdbc" and cfg.shifting == "none"
-        if self._listed:
-            self.solver.set_neighbour_skin(cfg.neighbour_skin * self.h)
+        self._set_list_skin(cfg.neighbour_skin)
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
         #: a coupled window's generation zone: ``relaxation_source(x, z, t)`` -> target (u, w) at the
@@ -260,8 +260,8 @@ class SPHTank(WaveModel):
         boundary_on, self.solver.boundary_on = self.solver.boundary_on, 0
         try:
             self._set_smoothing(cfg.settle_h)
-            if self._listed:  # still water barely moves: the run's skin is sized for its piston
-                self.solver.set_neighbour_skin(min(cfg.neighbour_skin, SETTLE_NEIGHBOUR_SKIN) * cfg.settle_h)
+            # still water barely moves: the run's skin is sized for its piston
+            self._set_list_skin(min(cfg.neighbour_skin, SETTLE_NEIGHBOUR_SKIN))
             self._set_sound_speed(cfg.settle_c0)
             for k, (duration, beta) in enumerate(phases):
                 if k == len(phases) - 1:
@@ -276,8 +276,7 @@ class SPHTank(WaveModel):
             self.solver.boundary_on = boundary_on
             self._set_sound_speed(cfg.c0)
             self._set_smoothing(cfg.h)
-            if self._listed:
-                self.solver.set_neighbour_skin(cfg.neighbour_skin * cfg.h)
+            self._set_list_skin(cfg.neighbour_skin)
         self.settle_steps = self._steps
         self.max_density_variation = 0.0  # the settle's, at its own sound speed, is not the run's
         self._t = 0.0
@@ -307,6 +306,11 @@ class SPHTank(WaveModel):
             return
         self.h = h
         self.solver.constants = self.solver.constants._replace(h=float(h), alpha_d=float(alpha_d_2d(h)))
+
+    def _set_list_skin(self, skin: float) -> None:
+        """Keep the pair loop's neighbour list with a skin of ``skin`` times the present h (where it keeps one)."""
+        if self._listed:
+            self.solver.set_neighbour_skin(skin * self.h)
 
     def _snapshot(self) -> dict:
         """Host copies of the particle state (x, z, u, w, rho, kind, pid) in the solver's order."""
