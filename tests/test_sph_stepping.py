@@ -248,18 +248,30 @@ def test_the_neighbour_list_never_misses_a_pair_over_a_moving_run():
 
 
 def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch):
-    """One call, a call per step, and storage grown at every build that needs more (no room to
-    spare) give the same particles to the last bit; the cells searched after every sort give
-    them to round-off."""
-    from wavegym.sph import cpu
+    """One call, a call per step, storage grown at every build that needs more (no room to
+    spare), and with a team of threads or without one give the same particles to the last bit;
+    the cells searched after every sort give them to round-off."""
+    import numba
+
+    from wavegym.sph import cpu, team
 
     runs = {}
-    for how in ("one_call", "per_step", "grown", "cells"):
+    teamed = []
+    for how in ("one_call", "per_step", "grown", "no_team", "driver_alone", "cells"):
         full = []
         if how == "grown":
             monkeypatch.setattr(cpu, "LIST_ROOM", 1.0)
-            run_steps = cpu.run_steps
-            monkeypatch.setattr(cpu, "run_steps", lambda *a: (lambda r: (full.append(r.status), r)[1])(run_steps(*a)))
+            run_steps = cpu.CpuSolver._run_steps
+            monkeypatch.setattr(cpu.CpuSolver, "_run_steps",
+                                lambda self, *a: (lambda r: (full.append(r.status), r)[1])(run_steps(self, *a)))
+        if how == "no_team":
+            monkeypatch.setattr(cpu, "TEAM_BELOW", 0)
+        if how == "driver_alone":  # a team's loop whose members never come: the driver does every task
+            monkeypatch.setattr(cpu.CpuSolver, "_run_steps",
+                                lambda self, *a: cpu.run_steps(self.arrays(), *a, team.control()))
+        if how == "one_call":
+            run_team = cpu.run_steps_team
+            monkeypatch.setattr(cpu, "run_steps_team", lambda *a: (teamed.append(a[-1]), run_team(*a))[1])
         tank = SPHTank(_config(neighbour_skin=0.0 if how == "cells" else 0.1), motion=_env_motion(),
                        cache_dir=False)
         tank.settle()
@@ -276,7 +288,9 @@ def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch)
             assert full.count(stepping.NEIGHBOURS_FULL) >= 3  # the first build and later ones
     ref = runs["one_call"]
     assert abs(ref[2]["u"]).max() > 1e-3
-    for how in ("per_step", "grown"):
+    if numba.get_num_threads() >= 2:  # the runs above had a team of every thread (after the settle's first run)
+        assert teamed and set(teamed) == {numba.get_num_threads()}
+    for how in ("per_step", "grown", "no_team", "driver_alone"):
         assert runs[how][:2] == ref[:2], how
         for k in ref[2]:
             assert np.array_equal(runs[how][2][k], ref[2][k]), f"{how}: {k} differs"

@@ -25,7 +25,7 @@ import numpy as np
 from numba import prange
 
 from ..fingerprint import source_fingerprint
-from . import stages, stepping
+from . import stages, stepping, team
 from .solver import FLOAT_STATE, Kernels, Solver
 from .state import Boundary, Correction, Rates, Relaxation, Shifting, Step
 from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
@@ -71,6 +71,11 @@ LIST_ROOM = 1.15
 LIST_BELOW = SERIAL_BELOW
 #: the most blocks of columns the pair loop's particles are split into (two alternating sets)
 MAX_BLOCKS = 64
+#: below this many particles a run of steps keeps a team of threads (team.py) instead of opening
+#: a parallel region per force evaluation (0: never)
+TEAM_BELOW = SERIAL_BELOW
+#: the threading layers that start every member of a parallel region at once
+TEAM_LAYERS = ("omp", "workqueue")
 
 jit = nb.njit(cache=True)
 pjit = nb.njit(cache=True, parallel=True)
@@ -242,19 +247,31 @@ def build_neighbours(P, G, cell, N):
     where they do not fit (the list is then left invalid)."""
     n = P.x.shape[0]
     N.listed[0] = 0
+    pairs_listed_over(0, n, 1, P, G, cell, N.r_list2, N.start, N.pairs, 0)
+    need = _list_starts(N, n)
+    if need:
+        return need
+    pairs_listed_over(0, n, 1, P, G, cell, N.r_list2, N.start, N.pairs, 1)
+    _list_built(P, N)
+    return 0
+
+
+@jit
+def _list_starts(N, n):
+    """The counts summed into each particle's start; the pairs needed if they do not fit, else 0."""
     start = N.start
-    pairs_listed_over(0, n, 1, P, G, cell, N.r_list2, start, N.pairs, 0)
     start[0] = 0
     for a in range(n):
         start[a + 1] += start[a]
-    if start[n] > N.pairs.shape[0]:
-        return start[n]
-    pairs_listed_over(0, n, 1, P, G, cell, N.r_list2, start, N.pairs, 1)
-    for i in range(n):
+    return start[n] if start[n] > N.pairs.shape[0] else 0
+
+
+@jit
+def _list_built(P, N):
+    for i in range(P.x.shape[0]):
         N.xb[i] = P.x[i]
         N.zb[i] = P.z[i]
     N.listed[0] = 1
-    return 0
 
 
 @jit
@@ -557,11 +574,24 @@ def ghosts(W, piston_u):
 
 
 @jit
-def evaluate(W, piston_u):
+def force(W, piston_u, Q):
+    """One force evaluation: :func:`interact`, or with a team (Q not empty) its pair blocks as a round."""
+    if Q.shape[0]:
+        interact_team(W, Q, False)
+    else:
+        interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u), W.N, W.KG,
+                 W.KG2)
+
+
+@jit
+def evaluate(W, piston_u, Q):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
-    interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u), W.N, W.KG, W.KG2)
     lim = W.limits
-    step_limits(W.P, W.R, W.C, lim)
+    if Q.shape[0]:
+        interact_team(W, Q, True)  # the limits of each chunk too
+    else:
+        force(W, piston_u, Q)
+        step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
     amax2 = 0.0
     vmax = 0.0
@@ -607,8 +637,9 @@ def after_step(W, L, dt):
 
 
 @jit
-def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
-    """Solver.advance's loop, compiled (the same rules from stepping.py, the same passes)."""
+def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
+    """Solver.advance's loop, compiled (the same rules from stepping.py, the same passes).  Q: a
+    team's control array (:func:`run_steps_team`), or NO_TEAM."""
     dmax_seen = 0.0
     evals = 0
     done = 0
@@ -620,7 +651,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
                 outside = sort_all(W)
                 if outside:
                     return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
-                need = build_neighbours(W.P, W.G, W.cell, N)
+                need = build_neighbours_team(W, Q) if Q.shape[0] else build_neighbours(W.P, W.G, W.cell, N)
                 if need:
                     return RunResult(NEIGHBOURS_FULL, float(need), t, steps, piston_x, dt_last, dmax_seen, evals,
                                      done)
@@ -629,7 +660,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             if outside:
                 return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
         u_now = piston_at(T, t)[1] if L.moving else 0.0
-        bad, amax2, vmax, dmax = evaluate(W, u_now)
+        bad, amax2, vmax, dmax = evaluate(W, u_now, Q)
         evals += 1
         if bad > 0:
             return RunResult(NOT_FINITE, bad, t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -650,15 +681,13 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
             uh = 0.0
             u1 = 0.0
         if L.symplectic:
-            predictor(W.P, W.R, W.S0, W.C, Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, uh), W.N, W.KG,
-                     W.KG2)  # limits not needed
+            integrate(W, Q, PREDICT, Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
+            force(W, uh, Q)  # limits not needed
             evals += 1
-            corrector(W.P, W.R, W.S0, W.C, Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
+            integrate(W, Q, CORRECT, Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
         else:
             verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, u1), W.N, W.KG,
-                     W.KG2)  # limits not needed
+            force(W, u1, Q)  # limits not needed
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
@@ -673,6 +702,168 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps):
                 break  # the caller refreshes the targets and relaxes this step
             relax(W.P, W.pid, Relaxation(W.Zu, W.Zw, L.relax_x1, L.relax_rate, dt))
     return RunResult(OK, 0.0, t, steps, piston_x, dt_last, dmax_seen, evals, done)
+
+
+# --------------------------------------------------------------------------
+# a team of threads through a run of steps (team.py): the pair blocks and the
+# list's build as rounds of tasks, everything else on the driver as without it
+# --------------------------------------------------------------------------
+#: no team: the parallel regions of the code above
+NO_TEAM = np.zeros(0, np.int64)
+#: the rounds' kinds of task: a block of columns' pairs; a chunk of CHUNK particles' list counts, list
+#: fill, equation of state and rates cleared, odd blocks' sums added (and the step's limits), the
+#: Symplectic predictor, its corrector (their Step in the control array's payload)
+PAIR_BLOCKS, LIST_COUNT, LIST_FILL, BEFORE_PAIRS, AFTER_PAIRS, AFTER_PAIRS_LIMITS, PREDICT, CORRECT = range(1, 9)
+
+
+@jit
+def _put_step(Q, S):
+    F = Q.view(np.float64)
+    F[team.PAYLOAD] = S.dt
+    F[team.PAYLOAD + 1] = S.piston_dx
+    F[team.PAYLOAD + 2] = S.piston_u
+    F[team.PAYLOAD + 3] = S.damp_x0
+    F[team.PAYLOAD + 4] = S.damp_x1
+    F[team.PAYLOAD + 5] = S.beta
+
+
+@jit
+def _step_of(Q):
+    F = Q.view(np.float64)
+    a = team.PAYLOAD
+    return Step(F[a], F[a + 1], F[a + 2], F[a + 3], F[a + 4], F[a + 5])
+
+
+@jit
+def integrate(W, Q, kind, S):
+    """The Symplectic predictor (kind PREDICT) or corrector (CORRECT) of stage S, with a team as a round."""
+    if Q.shape[0]:
+        _put_step(Q, S)
+        team_round(W, Q, kind, n_chunks(W.P.x.shape[0]))
+    elif kind == PREDICT:
+        predictor(W.P, W.R, W.S0, W.C, S)
+    else:
+        corrector(W.P, W.R, W.S0, W.C, S)
+
+
+@jit
+def team_task(W, Q, kind, k):
+    if kind == PAIR_BLOCKS:
+        G = W.G
+        lo = G.cell_start[W.blocks[k] * G.ncz]
+        hi = G.cell_start[W.blocks[k + 1] * G.ncz]
+        listed = W.N.on and W.N.listed[0] == 1
+        if k % 2 == 0:
+            _pair_block(lo, hi, W.P, G, W.C, W.R, W.cell, W.N, listed, W.KG)
+        else:
+            _pair_block(lo, hi, W.P, G, W.C, W.R2, W.cell, W.N, listed, W.KG)
+        return
+    n = W.P.x.shape[0]
+    lo = k * CHUNK
+    hi = min(n, (k + 1) * CHUNK)
+    if kind == BEFORE_PAIRS:
+        equation_of_state_over(lo, hi, 1, W.P, W.C)
+        clear_rates_over(lo, hi, 1, W.P, W.C, W.R)
+        _clear_odd(lo, hi, W.R2)
+    elif kind == AFTER_PAIRS or kind == AFTER_PAIRS_LIMITS:
+        _add_odd(lo, hi, W.R, W.R2)
+        if kind == AFTER_PAIRS_LIMITS:
+            _limits_of_chunk(k, n, W.P, W.R, W.C, W.limits)
+    elif kind == PREDICT:
+        predictor_over(lo, hi, 1, W.P, W.R, W.S0, W.C, _step_of(Q))
+    elif kind == CORRECT:
+        corrector_over(lo, hi, 1, W.P, W.R, W.S0, W.C, _step_of(Q))
+    else:
+        N = W.N
+        pairs_listed_over(lo, hi, 1, W.P, W.G, W.cell, N.r_list2, N.start, N.pairs, 1 if kind == LIST_FILL else 0)
+
+
+@jit
+def team_work(W, Q, gen, from_end):
+    """Take round gen's tasks until none is left."""
+    while True:
+        k = team.claim(Q, gen, from_end)
+        if k < 0:
+            return
+        team_task(W, Q, team.atomic_load(Q, team.KIND), k)
+        team.finished(Q)
+
+
+@jit
+def team_round(W, Q, kind, count):
+    """The driver: a round of count tasks, taken by whoever is free, the driver too; back when all are done."""
+    gen = team.open_round(Q, kind, count)
+    team_work(W, Q, gen, False)
+    team.wait_round(Q, count)
+
+
+@jit
+def interact_team(W, Q, limits):
+    """interact's small-tank path (one set of blocks, the odd ones into R2) as three rounds: the chunks'
+    equation of state and cleared sums, the blocks, the chunks' sums added (and with ``limits`` each
+    chunk's limits, as step_limits finds them).  Not for mDBC or the kernel gradient correction
+    (CpuSolver.advance does not use a team with them)."""
+    chunks = n_chunks(W.P.x.shape[0])
+    team_round(W, Q, BEFORE_PAIRS, chunks)
+    team_round(W, Q, PAIR_BLOCKS, W.nblocks[0])
+    team_round(W, Q, AFTER_PAIRS_LIMITS if limits else AFTER_PAIRS, chunks)
+
+@jit
+def build_neighbours_team(W, Q):
+    """build_neighbours with the counts and the fill as rounds of chunks of CHUNK particles (each
+    particle's pairs are its own: the same list)."""
+    N = W.N
+    n = W.P.x.shape[0]
+    N.listed[0] = 0
+    team_round(W, Q, LIST_COUNT, n_chunks(n))
+    need = _list_starts(N, n)
+    if need:
+        return need
+    team_round(W, Q, LIST_FILL, n_chunks(n))
+    _list_built(W.P, N)
+    return 0
+
+
+@jit
+def team_serve(W, Q):
+    """A member other than the driver: the rounds' tasks until the team stops or it has idled long enough."""
+    seen = 0
+    while True:
+        gen = team.next_round(Q, seen)
+        if gen < 0:
+            return
+        seen = gen
+        team_work(W, Q, gen, True)
+
+
+@jit
+def team_member(r, W, L, T, t, t_target, steps, piston_x, max_steps, Q, out):
+    if r == 0:
+        res = run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q)
+        team.stop(Q)
+        out[0] = res.status
+        out[1] = res.value
+        out[2] = res.t
+        out[3] = res.steps
+        out[4] = res.piston_x
+        out[5] = res.dt_last
+        out[6] = res.max_density
+        out[7] = res.evaluations
+        out[8] = res.done
+    else:
+        team_serve(W, Q)
+
+
+@pjit
+def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks, nblocks, limits, B,
+                   Sh, N, Zu, Zw, KG, KG2, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
+    """run_steps with a team of ``members`` threads in one parallel region: the first drives, the others
+    serve its rounds.  The result goes to out (RunResult's fields in order).  CpuArrays comes in field by
+    field: a parallel region cannot take a named tuple of named tuples."""
+    for r in prange(members):
+        team_member(r, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
+                                 nblocks, limits, B, Sh, N, Zu, Zw, KG, KG2), L, T, t, t_target, steps, piston_x,
+                    max_steps, Q, out)
 
 
 def _stale_with_imports(*kernels) -> None:
@@ -693,7 +884,9 @@ _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     boundary_densities, ghosts, shift, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
-                    _correction_block, correction)
+                    _correction_block, correction, _list_starts, _list_built, build_neighbours_team, force, team_task,
+                    _put_step, _step_of, integrate, team_work,
+                    team_round, interact_team, team_serve, team_member, run_steps_team)
 
 
 # --------------------------------------------------------------------------
@@ -785,8 +978,7 @@ class CpuSolver(Solver):
         done = evals = 0
         dmax = 0.0
         while True:
-            r = run_steps(self.arrays(), L, T, float(t), float(t_target), int(steps), float(piston_x),
-                          int(max_steps - done))
+            r = self._run_steps(L, T, float(t), float(t_target), int(steps), float(piston_x), int(max_steps - done))
             done += r.done
             evals += r.evaluations
             dmax = max(dmax, r.max_density)
@@ -795,6 +987,31 @@ class CpuSolver(Solver):
             # room for the pairs and LIST_ROOM more, then on from the step that asked (nothing moved but the sort)
             self._neighbours = self._neighbours._replace(pairs=np.zeros(int(LIST_ROOM * r.value), np.uint32))
             t, steps, piston_x = r.t, r.steps, r.piston_x
+
+    def _run_steps(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
+        W = self.arrays()
+        members = self._team_members(W)
+        if members < 2:
+            return run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, NO_TEAM)
+        out = np.zeros(9)
+        run_steps_team(*W, L, T, t, t_target, steps, piston_x, max_steps, team.control(), out, members)
+        return RunResult(int(out[0]), out[1], out[2], int(out[3]), out[4], out[5], out[6], int(out[7]), int(out[8]))
+
+    def _team_members(self, W) -> int:
+        """The threads of a team for this run (team.py), or 1: none below 2 threads, from TEAM_BELOW
+        particles up (the parallel regions pay there), with mDBC, the kernel gradient correction or
+        shifting (their passes are parallel regions of their own), or on a threading layer that may run a
+        region's iterations one after another (TBB; a team would then wait for members that never come)."""
+        if self.n >= TEAM_BELOW or W.B.on or W.KG.on or W.Sh.coef > 0.0:
+            return 1
+        members = nb.get_num_threads()
+        if members < 2:
+            return 1
+        try:
+            layer = nb.threading_layer()
+        except ValueError:  # no parallel region has run yet: this run goes without a team
+            return 1
+        return members if layer in TEAM_LAYERS else 1
 
     def write(self, state: dict) -> None:
         super().write(state)
