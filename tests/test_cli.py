@@ -248,6 +248,11 @@ def test_bench_json_reports_the_issue_case_and_memory(capsys):
         # how the threads waited is part of the record (import wavegym sets a policy where none is set)
         assert r["thread_wait"] == {k: os.environ.get(k) for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
         assert r["thread_wait"]["OMP_WAIT_POLICY"] in ("PASSIVE", "ACTIVE", "passive", "active")
+        # below TEAM_BELOW particles a run of steps keeps every thread as a team (sph/team.py)
+        from wavegym.sph import cpu
+
+        threads = r["threads"]
+        assert r["team"] == (threads if threads >= 2 and r["particles"] < cpu.TEAM_BELOW else 1), r["case"]
 
 
 def test_bench_json_reports_the_sph_env_step_and_first_resets(capsys):

@@ -145,6 +145,7 @@ def run_env_case(scene: str, steps: int, repeat: int, backend: str = "cpu") -> d
             "threads": numba.get_num_threads(),
             "threading_layer": _threading_layer(),
             "thread_wait": _thread_wait(),
+            "team": _team(tank),
             "particles": tank.n_particles,
             "fluid_particles": tank.n_fluid,
             "control_interval": env.control_interval,
@@ -202,6 +203,7 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
         "threads": numba.get_num_threads(),
         "threading_layer": _threading_layer(),
         "thread_wait": _thread_wait(),
+        "team": _team(tank),
         "particles": tank.n_particles,
         "fluid_particles": tank.n_fluid,
         "steps": steps,
@@ -224,6 +226,8 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
 def _head(r: dict) -> str:
     """A result line's start: case, backend, where it ran, particles."""
     where = f"device={r['device']}" if r["backend"] == "cuda" else f"threads={r['threads']}"
+    if r.get("team", 1) > 1:
+        where += " (team)"
     return f"{r['case']:32s} {r['backend']:4s} {where} N={r['particles']:7d}"
 
 
@@ -261,6 +265,12 @@ def _threading_layer():
         return numba.threading_layer()
     except ValueError:
         return "not yet initialised"
+
+
+def _team(tank) -> int:
+    """The threads the CPU solver's runs of steps keep as a team (1: a parallel region per pass instead)."""
+    members = getattr(tank.solver, "team_members", None)
+    return members() if members is not None else 1
 
 
 def _thread_wait() -> dict:

@@ -988,6 +988,10 @@ class CpuSolver(Solver):
             self._neighbours = self._neighbours._replace(pairs=np.zeros(int(LIST_ROOM * r.value), np.uint32))
             t, steps, piston_x = r.t, r.steps, r.piston_x
 
+    def team_members(self) -> int:
+        """The threads a run of steps keeps as a team now (1: none; :meth:`_team_members`)."""
+        return self._team_members(self.arrays())
+
     def _run_steps(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         W = self.arrays()
         members = self._team_members(W)
