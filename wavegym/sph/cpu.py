@@ -574,23 +574,41 @@ def ghosts(W, piston_u):
 
 
 @jit
-def force(W, piston_u, Q):
-    """One force evaluation: :func:`interact`, or with a team (Q not empty) its pair blocks as a round."""
+def force(W, piston_u, Q, after):
+    """One force evaluation: :func:`interact`, or with a team (Q not empty) its small-tank path (one set
+    of blocks, the odd ones into R2) as three rounds: the chunks' equation of state and cleared sums,
+    the blocks, the chunks' sums added (``after``: AFTER_PAIRS, or AFTER_PAIRS_LIMITS to find each
+    chunk's limits too, as step_limits does).  A team is not used with mDBC or the kernel gradient
+    correction (CpuSolver._team_members)."""
     if Q.shape[0]:
-        interact_team(W, Q, False)
+        chunks = n_chunks(W.P.x.shape[0])
+        drive_round(W, Q, team.open_round(Q, BEFORE_PAIRS, chunks), chunks)
+        drive_round(W, Q, team.open_round(Q, PAIR_BLOCKS, W.nblocks[0]), W.nblocks[0])
+        drive_round(W, Q, team.open_round(Q, after, chunks), chunks)
     else:
         interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u), W.N, W.KG,
                  W.KG2)
 
 
 @jit
+def after_evaluation(Q):
+    """The last round's kind of a step's first evaluation (AFTER_PAIRS_LIMITS) and of its second
+    (AFTER_PAIRS), as values: a literal argument would make Numba compile force, and all it calls, once
+    per value."""
+    return AFTER_PAIRS_LIMITS + 0 * Q.shape[0]
+
+
+@jit
+def after_integration(Q):
+    return AFTER_PAIRS + 0 * Q.shape[0]
+
+
+@jit
 def evaluate(W, piston_u, Q):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
     lim = W.limits
-    if Q.shape[0]:
-        interact_team(W, Q, True)  # the limits of each chunk too
-    else:
-        force(W, piston_u, Q)
+    force(W, piston_u, Q, after_evaluation(Q))
+    if Q.shape[0] == 0:
         step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
     amax2 = 0.0
@@ -638,8 +656,8 @@ def after_step(W, L, dt):
 
 @jit
 def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
-    """Solver.advance's loop, compiled (the same rules from stepping.py, the same passes).  Q: a
-    team's control array (:func:`run_steps_team`), or NO_TEAM."""
+    """Solver.advance's loop, compiled (the same rules from stepping.py, the same passes).  Q: the
+    control array of the team this thread drives (:func:`run_steps_team`), or NO_TEAM."""
     dmax_seen = 0.0
     evals = 0
     done = 0
@@ -681,13 +699,23 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
             uh = 0.0
             u1 = 0.0
         if L.symplectic:
-            integrate(W, Q, PREDICT, Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-            force(W, uh, Q)  # limits not needed
+            half = Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta)
+            if Q.shape[0]:
+                _put_step(Q, half)
+                drive_round(W, Q, team.open_round(Q, PREDICT, n_chunks(W.P.x.shape[0])), n_chunks(W.P.x.shape[0]))
+            else:
+                predictor(W.P, W.R, W.S0, W.C, half)
+            force(W, uh, Q, after_integration(Q))  # limits not needed
             evals += 1
-            integrate(W, Q, CORRECT, Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
+            whole = Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta)
+            if Q.shape[0]:
+                _put_step(Q, whole)
+                drive_round(W, Q, team.open_round(Q, CORRECT, n_chunks(W.P.x.shape[0])), n_chunks(W.P.x.shape[0]))
+            else:
+                corrector(W.P, W.R, W.S0, W.C, whole)
         else:
             verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            force(W, u1, Q)  # limits not needed
+            force(W, u1, Q, after_integration(Q))  # limits not needed
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
@@ -735,18 +763,6 @@ def _step_of(Q):
 
 
 @jit
-def integrate(W, Q, kind, S):
-    """The Symplectic predictor (kind PREDICT) or corrector (CORRECT) of stage S, with a team as a round."""
-    if Q.shape[0]:
-        _put_step(Q, S)
-        team_round(W, Q, kind, n_chunks(W.P.x.shape[0]))
-    elif kind == PREDICT:
-        predictor(W.P, W.R, W.S0, W.C, S)
-    else:
-        corrector(W.P, W.R, W.S0, W.C, S)
-
-
-@jit
 def team_task(W, Q, kind, k):
     if kind == PAIR_BLOCKS:
         G = W.G
@@ -778,35 +794,39 @@ def team_task(W, Q, kind, k):
         pairs_listed_over(lo, hi, 1, W.P, W.G, W.cell, N.r_list2, N.start, N.pairs, 1 if kind == LIST_FILL else 0)
 
 
+# Numba optimises every compiled function with all it calls linked in, so each function above the
+# pair loops costs compile time, once per literal value of an argument (it specialises on them):
+# the rounds are opened where they are needed (team.open_round, small, takes the literal kind) and
+# run by the one function below.
 @jit
-def team_work(W, Q, gen, from_end):
-    """Take round gen's tasks until none is left."""
+def drive_round(W, Q, gen, count):
+    """The driver takes tasks of the round it opened, from the front, and waits until all are done."""
     while True:
-        k = team.claim(Q, gen, from_end)
+        k = team.claim(Q, gen, False)
         if k < 0:
-            return
+            break
         team_task(W, Q, team.atomic_load(Q, team.KIND), k)
         team.finished(Q)
-
-
-@jit
-def team_round(W, Q, kind, count):
-    """The driver: a round of count tasks, taken by whoever is free, the driver too; back when all are done."""
-    gen = team.open_round(Q, kind, count)
-    team_work(W, Q, gen, False)
     team.wait_round(Q, count)
 
 
 @jit
-def interact_team(W, Q, limits):
-    """interact's small-tank path (one set of blocks, the odd ones into R2) as three rounds: the chunks'
-    equation of state and cleared sums, the blocks, the chunks' sums added (and with ``limits`` each
-    chunk's limits, as step_limits finds them).  Not for mDBC or the kernel gradient correction
-    (CpuSolver.advance does not use a team with them)."""
-    chunks = n_chunks(W.P.x.shape[0])
-    team_round(W, Q, BEFORE_PAIRS, chunks)
-    team_round(W, Q, PAIR_BLOCKS, W.nblocks[0])
-    team_round(W, Q, AFTER_PAIRS_LIMITS if limits else AFTER_PAIRS, chunks)
+def team_serve(W, Q):
+    """A member other than the driver: the rounds' tasks, from the end, until the driver stops the team
+    or the member has idled long enough."""
+    seen = 0
+    while True:
+        gen = team.next_round(Q, seen)
+        if gen < 0:
+            return
+        seen = gen
+        while True:
+            k = team.claim(Q, gen, True)
+            if k < 0:
+                break
+            team_task(W, Q, team.atomic_load(Q, team.KIND), k)
+            team.finished(Q)
+
 
 @jit
 def build_neighbours_team(W, Q):
@@ -814,31 +834,20 @@ def build_neighbours_team(W, Q):
     particle's pairs are its own: the same list)."""
     N = W.N
     n = W.P.x.shape[0]
+    chunks = n_chunks(n)
     N.listed[0] = 0
-    team_round(W, Q, LIST_COUNT, n_chunks(n))
+    drive_round(W, Q, team.open_round(Q, LIST_COUNT, chunks), chunks)
     need = _list_starts(N, n)
     if need:
         return need
-    team_round(W, Q, LIST_FILL, n_chunks(n))
+    drive_round(W, Q, team.open_round(Q, LIST_FILL, chunks), chunks)
     _list_built(W.P, N)
     return 0
 
 
 @jit
-def team_serve(W, Q):
-    """A member other than the driver: the rounds' tasks until the team stops or it has idled long enough."""
-    seen = 0
-    while True:
-        gen = team.next_round(Q, seen)
-        if gen < 0:
-            return
-        seen = gen
-        team_work(W, Q, gen, True)
-
-
-@jit
-def team_member(r, W, L, T, t, t_target, steps, piston_x, max_steps, Q, out):
-    if r == 0:
+def team_member(driver, W, L, T, t, t_target, steps, piston_x, max_steps, Q, out):
+    if driver:
         res = run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q)
         team.stop(Q)
         out[0] = res.status
@@ -861,9 +870,9 @@ def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, k
     serve its rounds.  The result goes to out (RunResult's fields in order).  CpuArrays comes in field by
     field: a parallel region cannot take a named tuple of named tuples."""
     for r in prange(members):
-        team_member(r, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
-                                 nblocks, limits, B, Sh, N, Zu, Zw, KG, KG2), L, T, t, t_target, steps, piston_x,
-                    max_steps, Q, out)
+        team_member(r == 0, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
+                                      nblocks, limits, B, Sh, N, Zu, Zw, KG, KG2), L, T, t, t_target, steps,
+                    piston_x, max_steps, Q, out)
 
 
 def _stale_with_imports(*kernels) -> None:
@@ -885,8 +894,8 @@ _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
                     _correction_block, correction, _list_starts, _list_built, build_neighbours_team, force, team_task,
-                    _put_step, _step_of, integrate, team_work,
-                    team_round, interact_team, team_serve, team_member, run_steps_team)
+                    _put_step, _step_of, after_evaluation, after_integration, drive_round, team_serve, team_member,
+                    run_steps_team)
 
 
 # --------------------------------------------------------------------------
@@ -1002,10 +1011,11 @@ class CpuSolver(Solver):
         return RunResult(int(out[0]), out[1], out[2], int(out[3]), out[4], out[5], out[6], int(out[7]), int(out[8]))
 
     def _team_members(self, W) -> int:
-        """The threads of a team for this run (team.py), or 1: none below 2 threads, from TEAM_BELOW
-        particles up (the parallel regions pay there), with mDBC, the kernel gradient correction or
-        shifting (their passes are parallel regions of their own), or on a threading layer that may run a
-        region's iterations one after another (TBB; a team would then wait for members that never come)."""
+        """The threads of a team for this run (team.py): Numba's thread count, or 1 (no team) below 2
+        threads, from TEAM_BELOW particles up (where the parallel regions pay), with mDBC, the kernel
+        gradient correction or shifting (whose passes are parallel regions of their own), and on a
+        threading layer that may run a region's iterations one after another (TBB: the members would then
+        run after the driver, which does every task itself, and only cost their idle wait)."""
         if self.n >= TEAM_BELOW or W.B.on or W.KG.on or W.Sh.coef > 0.0:
             return 1
         members = nb.get_num_threads()

@@ -222,3 +222,4 @@ def next_round(Q, seen):
 def stop(Q):
     """The driver sends the members home."""
     atomic_store(Q, STOP, 1)
+
