@@ -11,8 +11,9 @@ import os as _os
 # Numba's OpenMP threads spin while they wait for work; on a small shared
 # machine a spinning thread holds a core another process needs, and a 2-thread
 # run of a 4,500-particle tank went 4x slower in CPU time (and 3x in wall time)
-# than with sleeping threads.  Must be set before the OpenMP runtime loads;
-# a value the user set wins.
+# than with sleeping threads.  (Below 32,768 particles the CPU solver keeps its
+# threads through a run of steps and they yield their core: sph/team.py.)  Must be
+# set before the OpenMP runtime loads; a value the user set wins.
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .errors import SceneError, SimulationDiverged  # noqa: E402

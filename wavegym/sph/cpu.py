@@ -6,8 +6,12 @@ rules of :mod:`~wavegym.sph.stepping`).  What is the CPU's own: the loops, a
 serial counting sort, a chunked reduction and a pair loop that visits each pair
 once (:func:`interact`).  At the env's sizes a parallel region costs as much as
 the work it shares out (the threads sleep between regions and waking them takes
-~50-80 us): the streaming passes run on the calling thread below
-:data:`SERIAL_BELOW` particles, and there a force evaluation is one parallel region.
+~50-200 us): below :data:`TEAM_BELOW` particles a run of steps is one parallel
+region, a team (:mod:`~wavegym.sph.team`) whose first thread runs the loop and
+shares its passes out as rounds of tasks (:func:`run_steps_team`); without a team
+(one thread, mDBC, shifting, the kernel gradient correction) the streaming passes
+run on the calling thread below :data:`SERIAL_BELOW` particles, and a force
+evaluation is one parallel region.
 
 Neighbour search: a uniform grid of square cells (side h, a reach of two cells
 covers the kernel support 2h).  Particles are counting-sorted by cell id
