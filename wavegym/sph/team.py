@@ -23,6 +23,7 @@ The control array (int64, :func:`control`) holds each field on its own cache lin
 """
 from __future__ import annotations
 
+import os
 import platform
 
 import numba as nb
@@ -52,6 +53,8 @@ NAP_US = 50
 IDLE_NAPS = 2000
 
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i686", "i386")
+#: sched_yield and usleep are POSIX (elsewhere a waiting member only spins, then leaves)
+_POSIX = os.name == "posix"
 
 
 def _element(context, builder, aryty, ary, idx):
@@ -111,8 +114,9 @@ def cpu_relax(typingctx):
 def yield_core(typingctx):
     """sched_yield(): let another runnable thread have this core."""
     def codegen(context, builder, sig, args):
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(32), []), "sched_yield")
-        builder.call(fn, [])
+        if _POSIX:
+            fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(32), []), "sched_yield")
+            builder.call(fn, [])
         return context.get_dummy_value()
     return types.void(), codegen
 
@@ -121,9 +125,10 @@ def yield_core(typingctx):
 def nap(typingctx, us):
     """usleep(us)."""
     def codegen(context, builder, sig, args):
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(32), [ir.IntType(32)]),
-                                            "usleep")
-        builder.call(fn, [builder.trunc(args[0], ir.IntType(32))])
+        if _POSIX:
+            fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(32), [ir.IntType(32)]),
+                                                "usleep")
+            builder.call(fn, [builder.trunc(args[0], ir.IntType(32))])
         return context.get_dummy_value()
     return types.void(types.int64), codegen
 
