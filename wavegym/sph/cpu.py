@@ -80,6 +80,8 @@ MAX_BLOCKS = 64
 TEAM_BELOW = SERIAL_BELOW
 #: the threading layers that start every member of a parallel region at once
 TEAM_LAYERS = ("omp", "workqueue")
+# a round holds at most team.MAX_TASKS tasks: the blocks of columns, or the chunks of a tank below TEAM_BELOW
+assert MAX_BLOCKS <= team.MAX_TASKS and -(-TEAM_BELOW // CHUNK) <= team.MAX_TASKS
 
 jit = nb.njit(cache=True)
 pjit = nb.njit(cache=True, parallel=True)
@@ -595,23 +597,17 @@ def force(W, piston_u, Q, after):
 
 
 @jit
-def after_evaluation(Q):
-    """The last round's kind of a step's first evaluation (AFTER_PAIRS_LIMITS) and of its second
-    (AFTER_PAIRS), as values: a literal argument would make Numba compile force, and all it calls, once
+def unliteral(x, Q):
+    """x as a plain int64: passed on as a constant, Numba would compile the callee (and all it calls) once
     per value."""
-    return AFTER_PAIRS_LIMITS + 0 * Q.shape[0]
-
-
-@jit
-def after_integration(Q):
-    return AFTER_PAIRS + 0 * Q.shape[0]
+    return x + 0 * Q.shape[0]
 
 
 @jit
 def evaluate(W, piston_u, Q):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
     lim = W.limits
-    force(W, piston_u, Q, after_evaluation(Q))
+    force(W, piston_u, Q, unliteral(AFTER_PAIRS_LIMITS, Q))
     if Q.shape[0] == 0:
         step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
@@ -667,6 +663,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
     done = 0
     dt_last = 0.0
     N = W.N
+    chunks = n_chunks(W.P.x.shape[0])
     while t < t_target - 1e-12 and done < max_steps:
         if N.on:  # sort and list again once a particle may have come within 2h of one not listed
             if N.listed[0] == 0 or not moved_most(W.P, N, L.cfl * L.h / L.c0) <= N.half_skin:
@@ -705,21 +702,19 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
         if L.symplectic:
             half = Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta)
             if Q.shape[0]:
-                _put_step(Q, half)
-                drive_round(W, Q, team.open_round(Q, PREDICT, n_chunks(W.P.x.shape[0])), n_chunks(W.P.x.shape[0]))
+                drive_round(W, Q, open_stage(Q, PREDICT, half, chunks), chunks)
             else:
                 predictor(W.P, W.R, W.S0, W.C, half)
-            force(W, uh, Q, after_integration(Q))  # limits not needed
+            force(W, uh, Q, unliteral(AFTER_PAIRS, Q))  # limits not needed
             evals += 1
             whole = Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta)
             if Q.shape[0]:
-                _put_step(Q, whole)
-                drive_round(W, Q, team.open_round(Q, CORRECT, n_chunks(W.P.x.shape[0])), n_chunks(W.P.x.shape[0]))
+                drive_round(W, Q, open_stage(Q, CORRECT, whole, chunks), chunks)
             else:
                 corrector(W.P, W.R, W.S0, W.C, whole)
         else:
             verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            force(W, u1, Q, after_integration(Q))  # limits not needed
+            force(W, u1, Q, unliteral(AFTER_PAIRS, Q))  # limits not needed
             evals += 1
             verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
         # optional per-particle stages run here, once per step, after the integrator
@@ -746,6 +741,14 @@ NO_TEAM = np.zeros(0, np.int64)
 #: fill, equation of state and rates cleared, odd blocks' sums added (and the step's limits), the
 #: Symplectic predictor, its corrector (their Step in the control array's payload)
 PAIR_BLOCKS, LIST_COUNT, LIST_FILL, BEFORE_PAIRS, AFTER_PAIRS, AFTER_PAIRS_LIMITS, PREDICT, CORRECT = range(1, 9)
+
+
+@jit
+def open_stage(Q, kind, S, chunks):
+    """The driver opens a round of the integrator's stage S (kind PREDICT or CORRECT) over the chunks; its
+    Step goes to the control array's payload.  Returns the round's number."""
+    _put_step(Q, S)
+    return team.open_round(Q, kind, chunks)
 
 
 @jit
@@ -798,38 +801,39 @@ def team_task(W, Q, kind, k):
         pairs_listed_over(lo, hi, 1, W.P, W.G, W.cell, N.r_list2, N.start, N.pairs, 1 if kind == LIST_FILL else 0)
 
 
+@jit
+def take_tasks(W, Q, gen, from_end):
+    """Take round gen's tasks until none is left: the driver from the front, the others from the end."""
+    while True:
+        k = team.claim(Q, gen, from_end)
+        if k < 0:
+            return
+        team_task(W, Q, team.atomic_load(Q, team.KIND), k)
+        team.finished(Q)
+
+
 # Numba optimises every compiled function with all it calls linked in, so each function above the
 # pair loops costs compile time, once per literal value of an argument (it specialises on them):
 # the rounds are opened where they are needed (team.open_round, small, takes the literal kind) and
 # run by the one function below.
 @jit
 def drive_round(W, Q, gen, count):
-    """The driver takes tasks of the round it opened, from the front, and waits until all are done."""
-    while True:
-        k = team.claim(Q, gen, False)
-        if k < 0:
-            break
-        team_task(W, Q, team.atomic_load(Q, team.KIND), k)
-        team.finished(Q)
+    """The driver takes tasks of the round it opened and waits until all are done."""
+    take_tasks(W, Q, gen, unliteral(0, Q) != 0)
     team.wait_round(Q, count)
 
 
 @jit
 def team_serve(W, Q):
-    """A member other than the driver: the rounds' tasks, from the end, until the driver stops the team
-    or the member has idled long enough."""
+    """A member other than the driver: the rounds' tasks until the driver stops the team or the member
+    has idled long enough."""
     seen = 0
     while True:
         gen = team.next_round(Q, seen)
         if gen < 0:
             return
         seen = gen
-        while True:
-            k = team.claim(Q, gen, True)
-            if k < 0:
-                break
-            team_task(W, Q, team.atomic_load(Q, team.KIND), k)
-            team.finished(Q)
+        take_tasks(W, Q, gen, unliteral(1, Q) != 0)
 
 
 @jit
@@ -898,7 +902,7 @@ _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
                     _correction_block, correction, _list_starts, _list_built, build_neighbours_team, force, team_task,
-                    _put_step, _step_of, after_evaluation, after_integration, drive_round, team_serve, team_member,
+                    _put_step, _step_of, open_stage, unliteral, take_tasks, drive_round, team_serve, team_member,
                     run_steps_team)
 
 

@@ -35,7 +35,7 @@ from numba.extending import intrinsic
 
 #: fields of the control array, each on its own 64-byte line, then PAYLOAD_SIZE words the driver
 #: writes before it opens a round and its tasks read (as float64: the array's float view)
-WORD, COUNT, KIND, DONE, STOP, PAYLOAD = 0, 8, 16, 24, 32, 40
+WORD, KIND, DONE, STOP, PAYLOAD = 0, 8, 16, 24, 32
 PAYLOAD_SIZE = 8
 CONTROL_SIZE = PAYLOAD + PAYLOAD_SIZE
 #: WORD: the round's number above TASK_BITS, the end of its untaken tasks above END_SHIFT, the front below
@@ -162,7 +162,6 @@ def open_round(Q, kind, count):
     before); returns its number."""
     gen = (atomic_load(Q, WORD) >> TASK_BITS) + 1
     atomic_store(Q, DONE, 0)
-    atomic_store(Q, COUNT, count)
     atomic_store(Q, KIND, kind)
     atomic_store(Q, WORD, (gen << TASK_BITS) | (count << END_SHIFT))
     return gen
