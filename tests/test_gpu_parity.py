@@ -39,7 +39,7 @@ import pytest
 
 SYMPLECTIC_STEPS = 50
 VERLET_STEPS = 30
-#: the run with mDBC (free slip) and Fickian shifting, Symplectic
+#: the run with mDBC (free slip), Fickian shifting and the velocity filter, Symplectic
 MDBC_STEPS = 30
 LONG_STEPS = 400
 
@@ -59,7 +59,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # the subprocess (python tests/test_gpu_parity.py OUT.npz N_SYMPLECTIC N_VERLET)
 # ------------------------------------------------------------------------------
 #: the numerics of each run's tank (besides the scheme)
-NUMERICS = {"sym": {}, "ver": {}, "mdb": dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian")}
+NUMERICS = {"sym": {}, "ver": {}, "mdb": dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian",
+                                           velocity_filter=50.0)}
 
 
 def _config(scheme, **numerics):
@@ -227,7 +228,7 @@ def _kernel_signatures():
     from numba import typeof
     from numba import types as T
 
-    from wavegym.sph.state import Boundary, Constants, Grid, Particles, Rates, Shifting, Start, Step
+    from wavegym.sph.state import Boundary, Constants, Grid, Particles, Rates, Shifting, Start, Step, VelocityFilter
 
     def a(dtype):
         return np.zeros(1, dtype)
@@ -242,6 +243,7 @@ def _kernel_signatures():
     S = typeof(Step(*(0.0 for _ in range(6))))
     B = typeof(Boundary(a(np.float64), a(np.float64), 1, 0, 0.0))
     Sh = typeof(Shifting(a(np.float64), a(np.float64), 2.0, 1e-4, 1.5))
+    Vf = typeof(VelocityFilter(*(a(np.float64) for _ in range(5)), 10.0, 1e-3))
     return {
         "_fill_i32": (I4, i8),
         "_reset_flags": (F8, i8, i8),
@@ -266,6 +268,8 @@ def _kernel_signatures():
         "_boundary_densities": (P, I8, G, C, B),
         "_shift_of": (P, G, C, Sh),
         "_shift_apply": (P, Sh),
+        "_filter_fit": (P, G, C, Vf),
+        "_filter_apply": (P, G, C, Vf),
     }
 
 

@@ -151,6 +151,11 @@ FIELDS: tuple[Field, ...] = (
     Field("shifting_coef", 2.0, "the Fickian shifting's A", gt=0, le=10.0),
     Field("shifting_surface", 1.5, "the Fickian shifting moves a particle only along the free surface where the "
           "divergence of position (2 in a full support) is below this", gt=0, le=2.0),
+    # a viscosity damps a mode at nu k^2, so what takes the particle-scale motion down takes the wave's
+    # (kh)^2 of it; the filter's R(R(v)) goes as (kh)^4 (docs/notes/velocity-filter.md)
+    Field("velocity_filter", 0.0, "rate (1/s) at which a fourth-order velocity filter takes out the finest "
+          "mode of the packing: v -= rate dt R(R(v)) each step, R(v) a particle's linear least-squares fit "
+          "of its fluid neighbours' velocities less its own (exact for linear fields); 0 switches it off", ge=0),
     # still water settled at coefh 1.5 keeps moving 0.2 dp a second and more after the settle; settled
     # at 1.2 and run at 1.5 it moves 0.12-0.15 dp, and its pressures are within 2 % of hydrostatic
     # (docs/notes/training-numerics.md)

@@ -31,7 +31,7 @@ from numba import prange
 from ..fingerprint import source_fingerprint
 from . import stages, stepping, team
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Boundary, Correction, Rates, Relaxation, Shifting, Step
+from .state import Boundary, Correction, Rates, Relaxation, Shifting, Step, VelocityFilter
 from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -51,6 +51,7 @@ pairs_listed_over, rates_listed_over = stages.build_listed(nb.njit(inline="alway
                                                          nb.njit(fastmath=True, **_stage))
 boundary_densities_over = stages.build_boundary(nb.njit(inline="always"), nb.njit(**_stage))
 shift_of_over, shift_apply_over = stages.build_shifting(nb.njit(inline="always"), nb.njit(**_stage))
+filter_fit_over, filter_apply_over = stages.build_velocity_filter(nb.njit(inline="always"), nb.njit(**_stage))
 (correction_clear_over, correction_symmetric_over, correction_listed_over, correction_invert_over,
  rates_symmetric_corrected_over, rates_listed_corrected_over) = stages.build_correction(
     nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
@@ -501,6 +502,8 @@ class CpuArrays(NamedTuple):
     B: object
     #: shifting's scratch and coefficient (its dt is set per step)
     Sh: object
+    #: the velocity filter's scratch and rate (its eps is set per step)
+    Vf: object
     #: the neighbour list (N.on = 0: none)
     N: object
     #: a coupled window's target velocities by particle id (Solver.allocate_targets)
@@ -646,10 +649,36 @@ def shift(P, G, C, S):
     shift_apply(P, S)
 
 
+@pjit
+def filter_fit(P, G, C, F):
+    """The velocity filter's first pass: every fluid particle's fit and residual (stages.build_velocity_filter)."""
+    n = P.x.shape[0]
+    for c in prange(n_chunks(n)):
+        filter_fit_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, G, C, F)
+
+
+@pjit
+def filter_apply(P, G, C, F):
+    """The velocity filter's second pass: every fluid velocity less eps R(R(v))."""
+    n = P.x.shape[0]
+    for c in prange(n_chunks(n)):
+        filter_apply_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, G, C, F)
+
+
+@jit
+def velocity_filter(P, G, C, F):
+    """The velocity filter: all residuals known before any velocity changes."""
+    filter_fit(P, G, C, F)
+    filter_apply(P, G, C, F)
+
+
 @jit
 def after_step(W, L, dt):
-    """The optional per-particle stages that run at the end of every step: shifting (the grid is the
-    step's sort: particles moved less than a cell since)."""
+    """The optional per-particle stages that run at the end of every step: the velocity filter, then
+    shifting (the grid is the step's sort: particles moved less than a cell since)."""
+    if W.Vf.rate > 0.0:
+        F = W.Vf
+        velocity_filter(W.P, W.G, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.rate, min(F.rate * dt, 1.0)))
     if W.Sh.coef > 0.0:
         shift(W.P, W.G, W.C, Shifting(W.Sh.dx, W.Sh.dz, W.Sh.coef, dt, W.Sh.surface))
 
@@ -873,13 +902,14 @@ def team_member(driver, W, L, T, t, t_target, steps, piston_x, max_steps, Q, out
 
 @pjit
 def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks, nblocks, limits, B,
-                   Sh, N, Zu, Zw, KG, KG2, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
+                   Sh, Vf, N, Zu, Zw, KG, KG2, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
     """run_steps with a team of ``members`` threads in one parallel region: the first drives, the others
     serve its rounds.  The result goes to out (RunResult's fields in order).  CpuArrays comes in field by
     field: a parallel region cannot take a named tuple of named tuples."""
     for r in prange(members):
         team_member(r == 0, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
-                                      nblocks, limits, B, Sh, N, Zu, Zw, KG, KG2), L, T, t, t_target, steps,
+                                      nblocks, limits, B, Sh, Vf, N, Zu, Zw, KG, KG2), L, T, t, t_target,
+                    steps,
                     piston_x, max_steps, Q, out)
 
 
@@ -898,7 +928,7 @@ def _stale_with_imports(*kernels) -> None:
 
 _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    boundary_densities, ghosts, shift, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
+                    boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
                     _correction_block, correction, _list_starts, _list_built, build_neighbours_team, force, team_task,
@@ -915,7 +945,8 @@ class CpuSolver(Solver):
     name = "cpu"
     # (the table's pair loop is the gather; interact() below runs the pair-once loop)
     kernels = Kernels(equation_of_state, interact_gather, predictor, corrector, verlet_kick_drift, verlet_kick,
-                      fluid_fraction_column, pressure_at, relax, boundary_densities, shift_of, shift_apply)
+                      fluid_fraction_column, pressure_at, relax, boundary_densities, shift_of, shift_apply,
+                      filter_fit, filter_apply)
 
     def _allocate(self, n: int, ncell: int) -> None:
         self.cid = np.empty(n, np.int64)
@@ -989,7 +1020,7 @@ class CpuSolver(Solver):
         return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
                          self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting(),
-                         self._neighbours, *self._targets(), self.correction(), self._correction_odd)
+                         self.velocity_filter(), self._neighbours, *self._targets(), self.correction(), self._correction_odd)
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         done = evals = 0
@@ -1021,10 +1052,10 @@ class CpuSolver(Solver):
     def _team_members(self, W) -> int:
         """The threads of a team for this run (team.py): Numba's thread count, or 1 (no team) below 2
         threads, from TEAM_BELOW particles up (where the parallel regions pay), with mDBC, the kernel
-        gradient correction or shifting (whose passes are parallel regions of their own), and on a
+        gradient correction, shifting or the velocity filter (whose passes are parallel regions of their own), and on a
         threading layer that may run a region's iterations one after another (TBB: the members would then
         run after the driver, which does every task itself, and only cost their idle wait)."""
-        if self.n >= TEAM_BELOW or W.B.on or W.KG.on or W.Sh.coef > 0.0:
+        if self.n >= TEAM_BELOW or W.B.on or W.KG.on or W.Sh.coef > 0.0 or W.Vf.rate > 0.0:
             return 1
         members = nb.get_num_threads()
         if members < 2:

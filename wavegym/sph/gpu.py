@@ -61,6 +61,7 @@ _dev = cuda.jit(device=True)
 
 boundary_densities_over = stages.build_boundary(_dev)
 shift_of_over, shift_apply_over = stages.build_shifting(_dev)
+filter_fit_over, filter_apply_over = stages.build_velocity_filter(_dev)
 
 # flags (float64 device array): 0 max |a|^2 of fluid, 1 max viscous rate mu,
 # 2 max |rho/rho0 - 1| of fluid, 3 NaN count, 4 particles outside the grid,
@@ -276,6 +277,16 @@ def _shift_apply(P, S):
 
 
 @cuda.jit
+def _filter_fit(P, G, C, F):
+    filter_fit_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, G, C, F)
+
+
+@cuda.jit
+def _filter_apply(P, G, C, F):
+    filter_apply_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, G, C, F)
+
+
+@cuda.jit
 def _fluid_fraction_column(xp, dz, P, G, C, frac):
     """One thread per height z_k = k dz."""
     fluid_fraction_over(cuda.grid(1), frac.shape[0], cuda.gridsize(1), xp, dz, P, G, C, frac)
@@ -331,6 +342,7 @@ def _leaked_count(P, piston_x, length, flags):
 
 #: threads per block of the kernels that do not take TPB (a pressure probe is one thread's work)
 _THREADS = {_interact: TPB_INTERACT, _boundary_densities: TPB_INTERACT, _shift_of: TPB_INTERACT,
+            _filter_fit: TPB_INTERACT, _filter_apply: TPB_INTERACT,
             _fluid_fraction_column: TPB_COLUMN, _pressure_at: 1}
 
 
@@ -342,7 +354,8 @@ class CudaSolver(Solver):
 
     name = "cuda"
     kernels = Kernels(_equation_of_state, _interact, _predictor, _corrector, _verlet_kick_drift, _verlet_kick,
-                      _fluid_fraction_column, _pressure_at, _relax, _boundary_densities, _shift_of, _shift_apply)
+                      _fluid_fraction_column, _pressure_at, _relax, _boundary_densities, _shift_of, _shift_apply,
+                      _filter_fit, _filter_apply)
     rate_dtype = np.float32
 
     def _allocate(self, n: int, ncell: int) -> None:

@@ -14,7 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .state import FLUID, Boundary, Constants, Correction, Shifting, Grid, Particles, Rates, Relaxation, Start, Step
+from .state import (FLUID, Boundary, Constants, Correction, Shifting, Grid, Particles, Rates, Relaxation, Start, Step,
+                    VelocityFilter)
 from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, piston_at, time_step
 
 FLOAT_STATE = ("x", "z", "u", "w", "rho")
@@ -38,6 +39,8 @@ class Kernels(NamedTuple):
     boundary_densities: object  # (P, pid, G, C, B): mDBC's boundary densities from their ghosts
     shift_of: object  # (P, G, C, S): each fluid particle's Fickian shift into S.dx, S.dz
     shift_apply: object  # (P, S): every shift applied (after all are known)
+    filter_fit: object  # (P, G, C, F): each fluid particle's velocity fit and residual into F
+    filter_apply: object  # (P, G, C, F): every fluid velocity less F.eps R(R(v)) (after all residuals are known)
 
 
 def surface_from_fraction(frac: np.ndarray, dz: float) -> float:
@@ -87,6 +90,9 @@ class Solver:
         self.shift_dx = self.shift_dz = self._place(np.zeros(1), f8)
         self.shift_coef = 0.0
         self.shift_surface = 2.0
+        #: the velocity filter's scratch (set_velocity_filter; rate 0: the stage is not run)
+        self.vf_c0 = self.vf_c1 = self.vf_c2 = self.vf_ru = self.vf_rw = self._place(np.zeros(1), f8)
+        self.vf_rate = 0.0
         #: the kernel gradient correction's L by (sorted) particle (set_correction; none: not run)
         self.kgc_11 = self.kgc_12 = self.kgc_22 = self._place(np.zeros(1), f8)
         self.kgc_on = 0
@@ -125,6 +131,15 @@ class Solver:
         self.shift_dx, self.shift_dz = (self._place(np.zeros(self.n), np.float64) for _ in range(2))
         self.shift_coef = float(coef)
         self.shift_surface = float(surface)
+
+    def velocity_filter(self) -> VelocityFilter:
+        return VelocityFilter(self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw, float(self.vf_rate), 0.0)
+
+    def set_velocity_filter(self, rate: float) -> None:
+        """Switch the velocity filter on: the finest mode of the packing loses ``rate`` (1/s) of itself."""
+        self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw = (
+            self._place(np.zeros(self.n), np.float64) for _ in range(5))
+        self.vf_rate = float(rate)
 
     def correction(self) -> Correction:
         return Correction(self.kgc_11, self.kgc_12, self.kgc_22, int(self.kgc_on), float(self.kgc_surface),
@@ -198,8 +213,13 @@ class Solver:
         self._run(self.kernels.relax, self.n, self.state(), self.pid, Z)
 
     def after_step(self, L, dt: float) -> None:
-        """The optional per-particle stages that run at the end of every step of ``dt``: Fickian shifting
-        (every shift from the positions the step left, then all applied; the grid is the step's sort)."""
+        """The optional per-particle stages that run at the end of every step of ``dt``: the velocity
+        filter (every residual, then every velocity), then Fickian shifting (every shift from the positions
+        the step left, then all applied; the grid is the step's sort)."""
+        if self.vf_rate > 0.0:
+            F = self.velocity_filter()._replace(eps=min(self.vf_rate * float(dt), 1.0))
+            self._run(self.kernels.filter_fit, self.n, self.state(), self.grid(), self.constants, F)
+            self._run(self.kernels.filter_apply, self.n, self.state(), self.grid(), self.constants, F)
         if self.shift_coef > 0.0:
             S = self.shifting()._replace(dt=float(dt))
             self._run(self.kernels.shift_of, self.n, self.state(), self.grid(), self.constants, S)
@@ -292,7 +312,8 @@ class Solver:
         arrays = [getattr(self, k) for k in STATE_DTYPES] + [
             self.x0, self.z0, self.u0, self.w0, self.r0, self.p_rho, self.inv_rho, self.ax, self.az, self.drho,
             self.visc, self.csound, self._frac, self._out, self.ghost_dx, self.ghost_dz, self.shift_dx,
-            self.shift_dz, self.kgc_11, self.kgc_12, self.kgc_22] + self._scratch() + (
+            self.shift_dz, self.kgc_11, self.kgc_12, self.kgc_22, self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru,
+            self.vf_rw] + self._scratch() + (
             [] if self.u_target is None else [self.u_target, self.w_target])
         return int(sum(a.nbytes for a in arrays))
 

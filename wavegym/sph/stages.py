@@ -243,6 +243,9 @@ KGC_RAMP = 0.2
 #: shifting: the divergence of position -sum V_b F r^2 is 2 in a full 2-D support; below
 #: SHIFT_ALONE the particle is nearly alone (a splash: not shifted)
 SHIFT_ALONE = 0.8
+#: velocity filter: below this det M / (M_00 M_11 M_22) of a particle's fit (about 1 in a full, even
+#: support) its neighbours nearly lie on a line or are too few: it is not filtered
+FILTER_DET_MIN = 0.05
 
 
 class Stages(NamedTuple):
@@ -852,6 +855,119 @@ def build_shifting(compile, compile_stage=None):
             P.z[a] = P.z[a] + S.dz[a]
 
     return compile_stage(shift_of), compile_stage(shift_apply)
+
+
+def build_velocity_filter(compile, compile_stage=None):
+    """The velocity filter stages compiled for a backend: ``filter_fit(lo, hi, stride, P, G, C, F)`` and
+    ``filter_apply(lo, hi, stride, P, G, C, F)``, F a :class:`~wavegym.sph.state.VelocityFilter`.
+
+    A fluid particle's velocity v_a is fitted by the plane through its fluid neighbours (weighted least
+    squares, weights V_b W_ab, a itself among them); R(v)_a = fit_a - v_a vanishes for any linear field,
+    also where the support is cut (the surface, a wall), and is -v for the finest mode of the packing.
+    The filter takes R applied twice, v_a -= eps R(R(v))_a: a mode whose fit keeps a fraction s of it
+    loses eps (1 - s)^2 of it a step, a wave O(eps (kh)^4), the particle-scale motion nearly eps.  It is
+    a fourth-order (bi-Laplacian) dissipation where a viscosity is a second-order one."""
+    compile_stage = compile_stage or compile
+    kernel = compile(K.wendland_w)
+    window = compile(neighbour_window)
+
+    def filter_fit(lo, hi, stride, P, G, C, F):
+        """Each fluid particle's fit coefficients (F.c0, c1, c2) and residual (F.ru, F.rw); zero for a
+        boundary particle and for a particle too nearly alone to fit a plane."""
+        x = P.x
+        z = P.z
+        ncz = G.ncz
+        h_inv = 1.0 / C.h
+        r_max2 = 4.0 * C.h * C.h
+        for a in range(lo, hi, stride):
+            F.c0[a] = 0.0
+            F.c1[a] = 0.0
+            F.c2[a] = 0.0
+            F.ru[a] = 0.0
+            F.rw[a] = 0.0
+            if P.kind[a] != FLUID:
+                continue
+            xa = x[a]
+            za = z[a]
+            m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+            u0 = u1 = u2 = w0 = w1 = w2 = 0.0
+            cx_lo, cx_hi, z_lo, z_hi = window(xa, za, G)
+            for ccx in range(cx_lo, cx_hi):
+                base = ccx * ncz
+                for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
+                    if P.kind[b] != FLUID:
+                        continue
+                    dx = x[b] - xa
+                    dz = z[b] - za
+                    r2 = dx * dx + dz * dz
+                    if r2 >= r_max2:
+                        continue
+                    wt = C.mass / P.rho[b] * kernel(math.sqrt(r2), h_inv, C.alpha_d)
+                    dx *= h_inv
+                    dz *= h_inv
+                    m00 += wt
+                    m01 += wt * dx
+                    m02 += wt * dz
+                    m11 += wt * dx * dx
+                    m12 += wt * dx * dz
+                    m22 += wt * dz * dz
+                    u0 += wt * P.u[b]
+                    u1 += wt * P.u[b] * dx
+                    u2 += wt * P.u[b] * dz
+                    w0 += wt * P.w[b]
+                    w1 += wt * P.w[b] * dx
+                    w2 += wt * P.w[b] * dz
+            k00 = m11 * m22 - m12 * m12
+            k01 = m02 * m12 - m01 * m22
+            k02 = m01 * m12 - m02 * m11
+            det = m00 * k00 + m01 * k01 + m02 * k02
+            if not det > FILTER_DET_MIN * m00 * m11 * m22:
+                continue
+            c0 = k00 / det
+            c1 = k01 / det
+            c2 = k02 / det
+            F.c0[a] = c0
+            F.c1[a] = c1
+            F.c2[a] = c2
+            F.ru[a] = c0 * u0 + c1 * u1 + c2 * u2 - P.u[a]
+            F.rw[a] = c0 * w0 + c1 * w1 + c2 * w2 - P.w[a]
+
+    def filter_apply(lo, hi, stride, P, G, C, F):
+        """v_a -= eps R(R(v))_a from the residuals filter_fit left (the velocities are written, not read)."""
+        x = P.x
+        z = P.z
+        ncz = G.ncz
+        h_inv = 1.0 / C.h
+        r_max2 = 4.0 * C.h * C.h
+        for a in range(lo, hi, stride):
+            c0 = F.c0[a]
+            c1 = F.c1[a]
+            c2 = F.c2[a]
+            if c0 == 0.0:
+                continue
+            xa = x[a]
+            za = z[a]
+            su = 0.0
+            sw = 0.0
+            cx_lo, cx_hi, z_lo, z_hi = window(xa, za, G)
+            for ccx in range(cx_lo, cx_hi):
+                base = ccx * ncz
+                for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
+                    if P.kind[b] != FLUID:
+                        continue
+                    dx = x[b] - xa
+                    dz = z[b] - za
+                    r2 = dx * dx + dz * dz
+                    if r2 >= r_max2:
+                        continue
+                    wt = C.mass / P.rho[b] * kernel(math.sqrt(r2), h_inv, C.alpha_d)
+                    wt *= c0 + (c1 * dx + c2 * dz) * h_inv
+                    su += wt * F.ru[b]
+                    sw += wt * F.rw[b]
+            P.u[a] = P.u[a] - F.eps * (su - F.ru[a])
+            P.w[a] = P.w[a] - F.eps * (sw - F.rw[a])
+
+    return compile_stage(filter_fit), compile_stage(filter_apply)
 
 
 def build_correction(compile, compile_stage=None, compile_pair=None):

@@ -140,6 +140,22 @@ class Shifting(NamedTuple):
     surface: float
 
 
+class VelocityFilter(NamedTuple):
+    """The velocity filter (``SPHConfig.velocity_filter``): per fluid particle the first column
+    (c0, c1, c2) of the inverse moment matrix of its linear least-squares fit over the fluid
+    neighbours (positions in units of h), and the fit's residual (ru, rw) = fit - velocity;
+    ``eps`` = rate dt, the fraction of the finest mode a step takes out (rate 0: off, the stage
+    is not run)."""
+
+    c0: object
+    c1: object
+    c2: object
+    ru: object
+    rw: object
+    rate: float
+    eps: float
+
+
 class Correction(NamedTuple):
     """Kernel gradient correction (``SPHConfig.gradient_correction``): per particle the sums of the
     symmetric matrix M (c11, c12, c22), replaced in place by L = M^-1 before the pressure forces.
