@@ -243,7 +243,7 @@ def _kernel_signatures():
     S = typeof(Step(*(0.0 for _ in range(6))))
     B = typeof(Boundary(a(np.float64), a(np.float64), 1, 0, 0.0))
     Sh = typeof(Shifting(a(np.float64), a(np.float64), 2.0, 1e-4, 1.5))
-    Vf = typeof(VelocityFilter(*(a(np.float64) for _ in range(5)), 10.0, 1e-3))
+    Vf = typeof(VelocityFilter(*(a(np.float64) for _ in range(6)), 10.0, 1e-3))
     return {
         "_fill_i32": (I4, i8),
         "_reset_flags": (F8, i8, i8),

@@ -55,7 +55,9 @@ def _python_loop(tank):
 @pytest.mark.parametrize("scheme, numerics", [
     ("symplectic", {}), ("verlet", {}),
     # the optional stages: mDBC's ghosts given the piston's velocity at each evaluation, shifting after each step
-    ("symplectic", dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian"))])
+    ("symplectic", dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian")),
+    # the velocity filter every few steps, after a sort
+    ("symplectic", dict(velocity_filter=60.0))])
 def test_compiled_loop_is_the_python_loop_and_the_step_by_step_loop(scheme, numerics):
     runs = {}
     for how in ("compiled", "python", "one_per_call"):
@@ -247,17 +249,21 @@ def test_the_neighbour_list_never_misses_a_pair_over_a_moving_run():
     assert closest > 0.7  # steps were checked near the rebuild threshold
 
 
-def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch):
+@pytest.mark.parametrize("velocity_filter", [0.0, 60.0])
+def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch, velocity_filter):
     """One call, a call per step, storage grown at every build that needs more (no room to
     spare), and with a team of threads or without one give the same particles to the last bit;
-    the cells searched after every sort give them to round-off."""
+    the cells searched after every sort give them to round-off.  With the velocity filter (its
+    passes rounds of the team, a sort forced when it is due) the same."""
     import numba
 
     from wavegym.sph import cpu, team
 
     runs = {}
     teamed = []
-    for how in ("one_call", "per_step", "grown", "no_team", "driver_alone", "cells"):
+    hows = ("one_call", "per_step", "grown", "no_team", "driver_alone", "cells") + (
+        ("unfiltered",) if velocity_filter else ())
+    for how in hows:
         full = []
         if how == "grown":
             monkeypatch.setattr(cpu, "LIST_ROOM", 1.0)
@@ -272,8 +278,9 @@ def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch)
         if how == "one_call":
             run_team = cpu.run_steps_team
             monkeypatch.setattr(cpu, "run_steps_team", lambda *a: (teamed.append(a[-1]), run_team(*a))[1])
-        tank = SPHTank(_config(neighbour_skin=0.0 if how == "cells" else 0.1), motion=_env_motion(),
-                       cache_dir=False)
+        tank = SPHTank(_config(neighbour_skin=0.0 if how == "cells" else 0.1,
+                               velocity_filter=0.0 if how == "unfiltered" else velocity_filter),
+                       motion=_env_motion(), cache_dir=False)
         tank.settle()
         if how == "per_step":
             while tank.time < 0.1 - 1e-12:
@@ -294,6 +301,8 @@ def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch)
         assert runs[how][:2] == ref[:2], how
         for k in ref[2]:
             assert np.array_equal(runs[how][2][k], ref[2][k]), f"{how}: {k} differs"
+    if velocity_filter:  # it filtered: the particle-scale motion is not the unfiltered run's
+        assert np.abs(runs["unfiltered"][2]["u"] - ref[2]["u"]).max() > 1e-4
     cells = runs["cells"]
     assert cells[0] == ref[0]
     for k, scale in (("x", 1.0), ("z", 1.0), ("u", 0.1), ("w", 0.1), ("rho", 1000.0)):

@@ -67,7 +67,7 @@ class SPHConfig:
     sort_every: int = 1
     #: the CPU's pair loop lists each particle's neighbours out to (2 + neighbour_skin) h and keeps the
     #: list (and the sort) while no particle can have moved neighbour_skin h / 2: the same pairs, fewer
-    #: searches.  0: no list.  Not used with mDBC, shifting or the velocity filter (their own searches need a sort each step),
+    #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step),
     #: nor in tanks of wavegym.sph.cpu.LIST_BELOW particles or more
     neighbour_skin: float = 0.1
     #: a coupled window's generation zone [0, relaxation_length] behind the piston (0: none): fluid

@@ -59,6 +59,7 @@ filter_fit_over, filter_apply_over = stages.build_velocity_filter(nb.njit(inline
 # the loop's rules, exactly as the Python loop evaluates them (no fastmath)
 piston_at = nb.njit(inline="always")(stepping.piston_at)
 time_step = nb.njit(inline="always")(stepping.time_step)
+filter_due = nb.njit(inline="always")(stepping.filter_due)
 
 #: particles per prange iteration (the contiguous chunks are shared out among the threads)
 CHUNK = 256
@@ -673,12 +674,26 @@ def velocity_filter(P, G, C, F):
 
 
 @jit
+def filter_velocities(W, Q):
+    """The velocity filter with eps = rate x the time since it last ran (at most 1), right after a sort;
+    with a team, its two passes as rounds of chunks."""
+    F = W.Vf
+    eps = min(F.rate * F.elapsed[0], 1.0)
+    F.elapsed[0] = 0.0
+    if Q.shape[0]:
+        chunks = n_chunks(W.P.x.shape[0])
+        drive_round(W, Q, team.open_round(Q, FILTER_FIT, chunks), chunks)
+        Q.view(np.float64)[team.PAYLOAD] = eps
+        drive_round(W, Q, team.open_round(Q, FILTER_APPLY, chunks), chunks)
+    else:
+        velocity_filter(W.P, W.G, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate, eps))
+
+
+@jit
 def after_step(W, L, dt):
-    """The optional per-particle stages that run at the end of every step: the velocity filter, then
-    shifting (the grid is the step's sort: particles moved less than a cell since)."""
-    if W.Vf.rate > 0.0:
-        F = W.Vf
-        velocity_filter(W.P, W.G, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.rate, min(F.rate * dt, 1.0)))
+    """The optional per-particle stages that run at the end of every step: shifting (the grid is the
+    step's sort: particles moved less than a cell since); the velocity filter's clock."""
+    W.Vf.elapsed[0] += dt
     if W.Sh.coef > 0.0:
         shift(W.P, W.G, W.C, Shifting(W.Sh.dx, W.Sh.dz, W.Sh.coef, dt, W.Sh.surface))
 
@@ -694,8 +709,9 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
     N = W.N
     chunks = n_chunks(W.P.x.shape[0])
     while t < t_target - 1e-12 and done < max_steps:
+        due = filter_due(W.Vf.rate, W.Vf.elapsed[0])
         if N.on:  # sort and list again once a particle may have come within 2h of one not listed
-            if N.listed[0] == 0 or not moved_most(W.P, N, L.cfl * L.h / L.c0) <= N.half_skin:
+            if N.listed[0] == 0 or due or not moved_most(W.P, N, L.cfl * L.h / L.c0) <= N.half_skin:
                 outside = sort_all(W)
                 if outside:
                     return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -703,10 +719,12 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
                 if need:
                     return RunResult(NEIGHBOURS_FULL, float(need), t, steps, piston_x, dt_last, dmax_seen, evals,
                                      done)
-        elif steps % L.sort_every == 0:
+        elif steps % L.sort_every == 0 or due:
             outside = sort_all(W)
             if outside:
                 return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
+        if due:
+            filter_velocities(W, Q)
         u_now = piston_at(T, t)[1] if L.moving else 0.0
         bad, amax2, vmax, dmax = evaluate(W, u_now, Q)
         evals += 1
@@ -770,6 +788,8 @@ NO_TEAM = np.zeros(0, np.int64)
 #: fill, equation of state and rates cleared, odd blocks' sums added (and the step's limits), the
 #: Symplectic predictor, its corrector (their Step in the control array's payload)
 PAIR_BLOCKS, LIST_COUNT, LIST_FILL, BEFORE_PAIRS, AFTER_PAIRS, AFTER_PAIRS_LIMITS, PREDICT, CORRECT = range(1, 9)
+#: the velocity filter's two passes over chunks (the second's eps in the payload)
+FILTER_FIT, FILTER_APPLY = 9, 10
 
 
 @jit
@@ -825,6 +845,13 @@ def team_task(W, Q, kind, k):
         predictor_over(lo, hi, 1, W.P, W.R, W.S0, W.C, _step_of(Q))
     elif kind == CORRECT:
         corrector_over(lo, hi, 1, W.P, W.R, W.S0, W.C, _step_of(Q))
+    elif kind == FILTER_FIT:
+        filter_fit_over(lo, hi, 1, W.P, W.G, W.C, W.Vf)
+    elif kind == FILTER_APPLY:
+        F = W.Vf
+        eps = Q.view(np.float64)[team.PAYLOAD]
+        filter_apply_over(lo, hi, 1, W.P, W.G, W.C,
+                          VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate, eps))
     else:
         N = W.N
         pairs_listed_over(lo, hi, 1, W.P, W.G, W.cell, N.r_list2, N.start, N.pairs, 1 if kind == LIST_FILL else 0)
@@ -928,7 +955,7 @@ def _stale_with_imports(*kernels) -> None:
 
 _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
+                    boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, filter_velocities, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
                     _correction_block, correction, _list_starts, _list_built, build_neighbours_team, force, team_task,
@@ -1052,10 +1079,10 @@ class CpuSolver(Solver):
     def _team_members(self, W) -> int:
         """The threads of a team for this run (team.py): Numba's thread count, or 1 (no team) below 2
         threads, from TEAM_BELOW particles up (where the parallel regions pay), with mDBC, the kernel
-        gradient correction, shifting or the velocity filter (whose passes are parallel regions of their own), and on a
+        gradient correction or shifting (whose passes are parallel regions of their own), and on a
         threading layer that may run a region's iterations one after another (TBB: the members would then
         run after the driver, which does every task itself, and only cost their idle wait)."""
-        if self.n >= TEAM_BELOW or W.B.on or W.KG.on or W.Sh.coef > 0.0 or W.Vf.rate > 0.0:
+        if self.n >= TEAM_BELOW or W.B.on or W.KG.on or W.Sh.coef > 0.0:
             return 1
         members = nb.get_num_threads()
         if members < 2:

@@ -16,7 +16,8 @@ import numpy as np
 
 from .state import (FLUID, Boundary, Constants, Correction, Shifting, Grid, Particles, Rates, Relaxation, Start, Step,
                     VelocityFilter)
-from .stepping import DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, piston_at, time_step
+from .stepping import (DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, filter_due, piston_at,
+                       time_step)
 
 FLOAT_STATE = ("x", "z", "u", "w", "rho")
 #: the arrays a snapshot holds, with their dtypes on every backend
@@ -92,6 +93,7 @@ class Solver:
         self.shift_surface = 2.0
         #: the velocity filter's scratch (set_velocity_filter; rate 0: the stage is not run)
         self.vf_c0 = self.vf_c1 = self.vf_c2 = self.vf_ru = self.vf_rw = self._place(np.zeros(1), f8)
+        self.vf_elapsed = np.zeros(1)  # on the host: the loop's clock, not the particles'
         self.vf_rate = 0.0
         #: the kernel gradient correction's L by (sorted) particle (set_correction; none: not run)
         self.kgc_11 = self.kgc_12 = self.kgc_22 = self._place(np.zeros(1), f8)
@@ -133,13 +135,21 @@ class Solver:
         self.shift_surface = float(surface)
 
     def velocity_filter(self) -> VelocityFilter:
-        return VelocityFilter(self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw, float(self.vf_rate), 0.0)
+        return VelocityFilter(self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw, self.vf_elapsed,
+                              float(self.vf_rate), 0.0)
 
     def set_velocity_filter(self, rate: float) -> None:
         """Switch the velocity filter on: the finest mode of the packing loses ``rate`` (1/s) of itself."""
         self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw = (
             self._place(np.zeros(self.n), np.float64) for _ in range(5))
         self.vf_rate = float(rate)
+
+    def filter_velocities(self) -> None:
+        """The velocity filter with eps = rate x the time since it last ran (at most 1), on a fresh sort."""
+        F = self.velocity_filter()._replace(eps=min(self.vf_rate * float(self.vf_elapsed[0]), 1.0))
+        self._run(self.kernels.filter_fit, self.n, self.state(), self.grid(), self.constants, F)
+        self._run(self.kernels.filter_apply, self.n, self.state(), self.grid(), self.constants, F)
+        self.vf_elapsed[0] = 0.0
 
     def correction(self) -> Correction:
         return Correction(self.kgc_11, self.kgc_12, self.kgc_22, int(self.kgc_on), float(self.kgc_surface),
@@ -213,13 +223,10 @@ class Solver:
         self._run(self.kernels.relax, self.n, self.state(), self.pid, Z)
 
     def after_step(self, L, dt: float) -> None:
-        """The optional per-particle stages that run at the end of every step of ``dt``: the velocity
-        filter (every residual, then every velocity), then Fickian shifting (every shift from the positions
-        the step left, then all applied; the grid is the step's sort)."""
-        if self.vf_rate > 0.0:
-            F = self.velocity_filter()._replace(eps=min(self.vf_rate * float(dt), 1.0))
-            self._run(self.kernels.filter_fit, self.n, self.state(), self.grid(), self.constants, F)
-            self._run(self.kernels.filter_apply, self.n, self.state(), self.grid(), self.constants, F)
+        """The optional per-particle stages that run at the end of every step of ``dt``: Fickian shifting
+        (every shift from the positions the step left, then all applied; the grid is the step's sort); the
+        velocity filter's clock."""
+        self.vf_elapsed[0] += dt
         if self.shift_coef > 0.0:
             S = self.shifting()._replace(dt=float(dt))
             self._run(self.kernels.shift_of, self.n, self.state(), self.grid(), self.constants, S)
@@ -241,10 +248,13 @@ class Solver:
         done = 0
         dt_last = 0.0
         while t < t_target - 1e-12 and done < max_steps:
-            if steps % L.sort_every == 0:
+            due = filter_due(self.vf_rate, self.vf_elapsed[0])
+            if steps % L.sort_every == 0 or due:
                 outside = self.sort(defer=True)
                 if outside:
                     return RunResult(OUTSIDE, outside, t, steps, piston_x, dt_last, dmax_seen, evals, done)
+            if due:
+                self.filter_velocities()
             self.interact(piston_at(T, t)[1] if L.moving else 0.0)
             evals += 1
             bad, amax2, vmax, dmax, outside = self.limits()
@@ -304,7 +314,9 @@ class Solver:
         return {k: self._to_host(getattr(self, k)) for k in STATE_DTYPES}
 
     def write(self, state: dict) -> None:
-        """Overwrite the particle state (call sort() before the next step)."""
+        """Overwrite the particle state (call sort() before the next step); the velocity filter's clock
+        starts again (a restored state runs as it ran the first time)."""
+        self.vf_elapsed[0] = 0.0
         for k, v in state.items():
             self._write(getattr(self, k), np.ascontiguousarray(v, STATE_DTYPES[k]))
 

@@ -144,14 +144,15 @@ class VelocityFilter(NamedTuple):
     """The velocity filter (``SPHConfig.velocity_filter``): per fluid particle the first column
     (c0, c1, c2) of the inverse moment matrix of its linear least-squares fit over the fluid
     neighbours (positions in units of h), and the fit's residual (ru, rw) = fit - velocity;
-    ``eps`` = rate dt, the fraction of the finest mode a step takes out (rate 0: off, the stage
-    is not run)."""
+    ``elapsed[0]`` the time since it last ran; it runs every few steps (stepping.filter_due) with
+    ``eps`` = rate x that time, the fraction of the finest mode it takes out (rate 0: off)."""
 
     c0: object
     c1: object
     c2: object
     ru: object
     rw: object
+    elapsed: object
     rate: float
     eps: float
 

@@ -33,6 +33,15 @@ QUADRATIC, HERMITE = 0, 1
 #: node spacing (s) of the Hermite table of a motion without exact segments
 HERMITE_DT = 1e-3
 
+#: the velocity filter runs once rate x (time since it last ran) reaches this, right after a sort
+#: (forced where a neighbour list would not sort): a few steps' worth of eps at once, not every step
+FILTER_EPS = 0.2
+
+
+def filter_due(rate, elapsed):
+    """Whether the velocity filter runs at the start of this step (rate 0: never)."""
+    return rate > 0.0 and rate * elapsed >= FILTER_EPS
+
 
 class LoopConstants(NamedTuple):
     """What a run of steps needs besides the particles: the time-step rule, the
