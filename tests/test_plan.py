@@ -319,18 +319,24 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
 
 
 def test_default_scene_expected_height_against_its_measured_run():
-    """The default scene (dp 20 mm, no artificial viscosity, laminar nu 1e-6, coefsound 14, gauge
-    at 2 L): the decay benchmark's training case measured 0.86 of the linear tier's height at 2 L
-    (4.5 % per wavelength, 4.1 % near the piston; docs/notes/training-numerics.md).  The planner's
-    model, fitted on the Kobe case, expects 0.85: all of it numerical, none viscous.  With the
-    former alpha 0.01 it expected 0.71 (measured 0.77), most of the loss the viscosity's."""
+    """The default scene (dp 20 mm, no artificial viscosity, laminar nu 1e-6, coefsound 14, coefh 1.5
+    settled at 1.2, the velocity filter at 30/s; gauge at 2 L): the decay benchmark's training case
+    measured 0.947 of the linear tier's height at 2 L (1.17 % per wavelength, 2.6 % near the piston) and
+    the scene's own cut tank 0.974 (docs/notes/velocity-filter.md).  The planner's model expects 0.95:
+    all of it numerical, none viscous.  With the former coefh 1.2 and no filter it expected 0.85
+    (measured 0.86), with alpha 0.01 besides 0.71 (measured 0.77), most of that the viscosity's."""
     p = plan(load_scene("default"))
     scene = load_scene("default")
-    assert (scene.numerics.alpha, scene.numerics.laminar_nu, scene.numerics.coefsound) == (0.0, 1e-6, 14.0)
-    loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.0, coefsound=14.0)
-    assert 0.80 < loss.ratio <= 0.90 and loss.viscous == 1.0
+    num = scene.numerics
+    assert (num.alpha, num.laminar_nu, num.coefsound, num.coefh, num.velocity_filter) == (0.0, 1e-6, 14.0, 1.5, 30.0)
+    loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.5, diffusion="fourtakas", alpha=0.0, coefsound=14.0,
+                               velocity_filter=30.0)
+    assert 0.93 < loss.ratio <= 0.98 and loss.viscous == 1.0 and loss.basis is not None
     assert f"expected SPH height at 2.75 m: {loss.ratio:.0%}" in " ".join(p.reasons)
     assert not any("artificial viscosity alone" in w for w in p.warnings)
+    unfiltered = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.0,
+                                     coefsound=14.0)
+    assert 0.80 < unfiltered.ratio <= 0.90
     old = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.01, coefsound=20.0)
     assert 0.65 < old.ratio < 0.75 and old.viscous < old.numerical
     assert scene.numerics.dp == 0.02

@@ -75,25 +75,30 @@ OBSTACLE_GAP_PER_DP = 10.0
 #: A = 50.5 mm, h = 0.4 m case at alpha = 1e-4.  One wavelength and one wave height were
 #: measured, over dp 27-40 mm: other waves and finer dp are an extrapolation.
 DECAY_REF_DP_OVER_L = 0.04 / 1.8247
-#: the finest dp the decay was measured at: below it the model is an extrapolation (and says so)
-DECAY_FINEST_MEASURED_DP = 0.027
-#: (coefh, diffusion) -> (d_ref, p, g_ref, q, how it was measured)
+#: (coefh, diffusion, velocity filter on) -> (d_ref, p, g_ref, q, the finest dp measured, how it was measured);
+#: below that dp the model is an extrapolation (and says so)
 DECAY_MODELS = {
     # dp 40, 33, 27 mm over 2-24.6 m: d 6.09, 5.34, 4.54 %, g 11.6, 10.3, 7.1 % (docs/validation/sph_fourtakas)
-    (1.2, "fourtakas"): (0.0612, 0.75, 0.120, 1.24, "fitted at dp 40, 33, 27 mm"),
+    (1.2, "fourtakas", False): (0.0612, 0.75, 0.120, 1.24, 0.027, "fitted at dp 40, 33, 27 mm"),
     # 13.7 % over 2-24.6 m at 40 mm; p from 12.8, 11.1, 7.0 % at 40, 33, 27 mm over 2-8 m, where g ~ 0
-    (2.0, "molteni"): (0.137, 1.54, 0.0, 1.0, "fitted at dp 40, 33, 27 mm"),
+    (2.0, "molteni", False): (0.137, 1.54, 0.0, 1.0, 0.027, "fitted at dp 40, 33, 27 mm"),
     # dp 40 mm only, against the default over 2-8 m (7.5 and 9.2 % vs 6.6 %, docs/validation/decay_numerics)
-    (2.0, "fourtakas"): (0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, "measured at dp 40 mm only"),
-    (1.2, "molteni"): (0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, "measured at dp 40 mm only"),
+    (2.0, "fourtakas", False): (0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
+    (1.2, "molteni", False): (0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
     # the training wave at dp 20 mm against coefh 1.2's 4.51 %/L and 4.1 % near the piston
     # (docs/notes/training-numerics.md): coefh 1.35 4.79 %/L, 1.4 %
-    (1.35, "fourtakas"): (0.0612 * 4.79 / 4.51, 0.75, 0.120 * 1.4 / 4.1, 1.24,
-                          "measured on the training wave at dp 20 mm only"),
+    (1.35, "fourtakas", False): (0.0612 * 4.79 / 4.51, 0.75, 0.120 * 1.4 / 4.1, 1.24, 0.02,
+                                 "measured on the training wave at dp 20 mm only"),
     # coefh 1.5, alpha 0 + laminar, the Kobe wave (T 1.15 s, A 33 mm, L 1.82 m; docs/validation/decay):
     # 2.30 %/L at dp 20 mm and 0.65 %/L at dp 10 mm (3 L), near the piston 2.4 and 2.7 %: the power through
     # the two points, the loss near the piston their mean (an extrapolation outside 10-20 mm)
-    (1.5, "fourtakas"): (0.0810, 1.823, 0.0255, 0.0, "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm"),
+    (1.5, "fourtakas", False): (0.0810, 1.823, 0.0255, 0.0, 0.01,
+                                "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm"),
+    # the same with the velocity filter at 30/s and the settle at coefh 1.2 (docs/notes/velocity-filter.md):
+    # 0.53 %/L on the Kobe wave at dp 20 mm, 1.17 %/L on the training wave (L 1.37 m) at dp 20 mm, 2.6 % near
+    # the piston in both: the power through the two
+    (1.5, "fourtakas", True): (0.0053 * 2.0 ** 2.78, 2.78, 0.026, 0.0, 0.02,
+                               "fitted on the Kobe A = 33 mm and the training waves at dp 20 mm"),
 }
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05
@@ -373,21 +378,24 @@ class TravelLoss:
     per_wavelength: float  # d
     #: how the numerics' decay is known (None: not measured, the default numerics' assumed)
     basis: Optional[str]
+    #: the finest dp that decay was measured at (below it the model extrapolates)
+    finest_measured_dp: float
 
 
 def travel_loss(dp: float, x: float, T: float, h: float, coefh: float, diffusion: str, alpha: float,
-                coefsound: float, g: float = theory.G) -> TravelLoss:
+                coefsound: float, velocity_filter: float = 0.0, g: float = theory.G) -> TravelLoss:
     """The planner's model of SPH's height loss over x metres (see DECAY_MODELS)."""
-    return _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, g)(dp)
+    return _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter, g)(dp)
 
 
-def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, g=theory.G):
+def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter=0.0, g=theory.G):
     """dp -> TravelLoss for one wave, distance and numerics (the wave's k, L, cg found once)."""
     k = float(theory.wavenumber(T, h, g))
     L = 2 * math.pi / k
     cg = float(theory.group_velocity(T, h, g))
-    model = DECAY_MODELS.get((round(float(coefh), 3), diffusion))
-    d_ref, p, g_ref, q, basis = model if model is not None else (*DECAY_MODELS[(1.2, "fourtakas")][:4], None)
+    model = DECAY_MODELS.get((round(float(coefh), 3), diffusion, float(velocity_filter) > 0.0))
+    d_ref, p, g_ref, q, finest, basis = model if model is not None else (*DECAY_MODELS[(1.2, "fourtakas", False)][:5],
+                                                                         None)
     # the viscous rate 2 nu k^2 with nu = alpha h c0 / 8 is linear in dp: its value per metre of dp
     rate_per_dp = float(theory.viscous_decay_rate(T, h, alpha * coefh * math.sqrt(2.0) * coefsound
                                                   * math.sqrt(g * h) / 8.0, g))
@@ -398,7 +406,7 @@ def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, g=theory.G):
         g_loss = min(g_ref * s ** q, 0.999)
         numerical = (1.0 - g_loss) * (1.0 - d) ** (x / L)
         viscous = math.exp(-rate_per_dp * dp * x / cg)
-        return TravelLoss(numerical * viscous, numerical, viscous, d, basis)
+        return TravelLoss(numerical * viscous, numerical, viscous, d, basis, finest)
 
     return at
 
@@ -558,7 +566,7 @@ def steady_rule(scene: Scene, wave: Optional[Wave], run_time: float) -> Decision
 def _travel_numerics(scene: Scene) -> dict:
     """The numerics SPH's height loss with distance depends on: the scene's, else SPHConfig's defaults."""
     return {k: v if (v := getattr(scene.numerics, k)) is not None else schema.default(k)
-            for k in ("coefh", "diffusion", "alpha", "coefsound")}
+            for k in ("coefh", "diffusion", "alpha", "coefsound", "velocity_filter")}
 
 
 def resolution_rule(scene: Scene, dp: Optional[float], wave: Optional[Wave],
@@ -607,10 +615,11 @@ def travel_rule(scene: Scene, dp_used: float, explicit: bool, wave: Optional[Wav
     x_far = _farthest_probe(scene) if travel is None else travel
     num = _travel_numerics(scene)
     travel = travel_loss(dp_used, x_far, wave.T, scene.depth, **num)
-    extrapolated = (f", extrapolated to {dp_used * 1e3:.3g} mm" if dp_used < DECAY_FINEST_MEASURED_DP * (1 - 1e-9)
+    extrapolated = (f", extrapolated to {dp_used * 1e3:.3g} mm" if dp_used < travel.finest_measured_dp * (1 - 1e-9)
                     else "")
     measured = f"; decay {travel.basis}{extrapolated}" if travel.basis is not None else (
-        f"; coefh {num['coefh']:g} with {num['diffusion']} was not measured, the default numerics' decay is assumed")
+        f"; coefh {num['coefh']:g} with {num['diffusion']}{' and the velocity filter' if num['velocity_filter'] else ''}"
+        " was not measured, the default numerics' decay is assumed")
     d = Decision(travel, [f"expected SPH height at {x_far:g} m: {travel.ratio:.0%} of the linear tier's "
                           f"(numerical decay {100 * travel.per_wavelength:.2g} % per wavelength over "
                           f"{x_far / wave.L:.3g} L: {travel.numerical:.0%}; artificial viscosity alpha "

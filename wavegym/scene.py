@@ -91,6 +91,12 @@ dp = 0.02
 coefsound = 14.0
 alpha = 0.0
 laminar_nu = 1e-6
+# 1.56 times the neighbours of coefh 1.2, settled at 1.2 (hydrostatic within 2 %), and a fourth-order
+# velocity filter that holds the particle-scale motion down: 1.2 %/L instead of 4.5 %/L, still
+# water 0.08 dp a second (docs/notes/velocity-filter.md)
+coefh = 1.5
+settle_coefh = 1.2
+velocity_filter = 30.0
 """
 
 
