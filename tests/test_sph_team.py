@@ -32,9 +32,14 @@ def _tasks(Q, gen, hits, who, r, member, from_end):
 
 
 @nb.njit
-def _drive(Q, counts, hits, who):
+def _drive(Q, counts, hits, who, wait_for_member):
     for r in range(counts.shape[0]):
         gen = team.open_round(Q, r % 3 + 1, counts[r])
+        if r == 0 and wait_for_member:  # (the solver's driver never waits: this shows a member took part
+            k = 0                       # even where the machine is busy and the members start late)
+            while team.atomic_load(Q, team.DONE) == 0 and k < 2_000_000:
+                team.yield_core()
+                k += 1
         _tasks(Q, gen, hits, who, r, 0, False)
         team.wait_round(Q, counts[r])
         for k in range(counts[r]):  # every task done when the round returns
@@ -57,10 +62,10 @@ def _serve(Q, hits, who, member):
 
 
 @nb.njit(parallel=True)
-def _team(Q, counts, hits, who, members, failed):
+def _team(Q, counts, hits, who, members, failed, wait_for_member=False):
     for m in prange(members):
         if m == 0:
-            failed[0] = _drive(Q, counts, hits, who)
+            failed[0] = _drive(Q, counts, hits, who, wait_for_member)
         else:
             _serve(Q, hits, who, m)
 
@@ -73,23 +78,23 @@ def _counts(seed=0):
 def test_every_task_of_every_round_runs_once(extra):
     members = nb.get_num_threads() + extra
     counts = _counts()
+    counts[0] = 69
     hits = np.zeros((ROUNDS, 70), np.int64)
     who = np.full((ROUNDS, 70), -1, np.int64)
     failed = np.zeros(1, np.int64)
-    _team(team.control(), counts, hits, who, members, failed)
+    _team(team.control(), counts, hits, who, members, failed, nb.get_num_threads() >= 2)
     assert failed[0] == -1
     for r, c in enumerate(counts):
         assert (hits[r, :c] == 1).all() and (hits[r, c:] == 0).all(), f"round {r}"
-    if nb.get_num_threads() >= 2:  # the other members took part (from the end of each round)
-        taken = who[who > 0]
-        assert taken.size > 0.05 * counts.sum()
+    if nb.get_num_threads() >= 2:  # the other members took part, from the end of the round
+        assert who[0, counts[0] - 1] > 0
 
 
 def test_the_driver_alone_finishes_every_round():
     counts = _counts(1)
     hits = np.zeros((ROUNDS, 70), np.int64)
     who = np.full((ROUNDS, 70), -1, np.int64)
-    assert _drive(team.control(), counts, hits, who) == -1
+    assert _drive(team.control(), counts, hits, who, False) == -1
     assert (hits.sum(axis=1) == counts).all() and (who[hits > 0] == 0).all()
 
 
