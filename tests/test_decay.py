@@ -143,21 +143,24 @@ def test_viscous_prediction_is_4_pi_nu_k_over_cg_for_small_losses():
 
 
 def test_training_numerics_carry_the_wave_further_than_the_solver_defaults():
-    """The training scene's numerics (coefsound 14, alpha 0, laminar nu 1e-6) on its wave at coarse dp
-    (30 mm, depth/dp 10, gauges at 1-3 L, one run of ~2,800 particles): measured 7.1 % per wavelength and
-    0.75 of the linear tier's height at 3 L; the solver's defaults (alpha 0.01, coefsound 20) measured
-    15.1 % and 0.60, their viscosity alone predicting 12.6 %.  Bounds halfway: the test fails if the
-    scene's numerics lose the viscosity change."""
+    """The training scene's numerics (coefsound 14, alpha 0, laminar nu 1e-6, coefh 1.5 settled at 1.2, the
+    velocity filter at 30/s) on its wave at coarse dp (30 mm, depth/dp 10, gauges at 1-3 L, one run of
+    ~2,800 particles): measured 1.6 % per wavelength and 0.90 of the linear tier's height at 3 L.  Its
+    former numerics (coefh 1.2, no filter) measured 7.1 % and 0.75; the solver's defaults (alpha 0.01,
+    coefsound 20) 15.1 % and 0.60, their viscosity alone predicting 12.6 %.  Bounds halfway between the
+    new and the former: the test fails if the scene loses its smoothing length or its filter."""
     from wavegym.scene import load_scene
 
     n = load_scene("training").numerics
-    numerics = {"coefsound": n.coefsound, "alpha": n.alpha, "laminar_nu": n.laminar_nu}
+    numerics = {k: getattr(n, k) for k in ("coefsound", "alpha", "laminar_nu", "coefh", "settle_coefh",
+                                           "velocity_filter")}
+    assert numerics["velocity_filter"] > 0 and numerics["coefh"] == 1.5
     r = D.run_case(D.training_case(), 0.03, wavelengths=3, steady_cycles=3, numerics=numerics, log=lambda *a: None,
                    cache_dir=False)
     assert r["viscous_decay_per_wavelength_pct"] < 0.1
-    assert r["decay_per_wavelength_pct"] < 10.0, r["decay_per_wavelength_pct"]
+    assert r["decay_per_wavelength_pct"] < 4.3, r["decay_per_wavelength_pct"]
     ratios = [g["ratio"] for g in r["gauges"] if "ratio" in g]
-    assert len(ratios) == 3 and ratios[-1] > 0.68, ratios
+    assert len(ratios) == 3 and ratios[-1] > 0.82, ratios
     assert r["max_density_variation"] < 0.01 and r["leaked"] == 0
 
 
