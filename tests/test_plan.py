@@ -322,7 +322,7 @@ def test_default_scene_expected_height_against_its_measured_run():
     """The default scene (dp 20 mm, no artificial viscosity, laminar nu 1e-6, coefsound 14, coefh 1.5
     settled at 1.2, the velocity filter at 30/s; gauge at 2 L): the decay benchmark's training case
     measured 0.947 of the linear tier's height at 2 L (1.17 % per wavelength, 2.6 % near the piston) and
-    the scene's own cut tank 0.974 (docs/notes/velocity-filter.md).  The planner's model expects 0.95:
+    the scene's own cut tank 0.974 (docs/notes/velocity-filter.md).  The planner's model expects 0.96:
     all of it numerical, none viscous.  With the former coefh 1.2 and no filter it expected 0.85
     (measured 0.86), with alpha 0.01 besides 0.71 (measured 0.77), most of that the viscosity's."""
     p = plan(load_scene("default"))

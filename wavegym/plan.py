@@ -94,11 +94,12 @@ DECAY_MODELS = {
     # the two points, the loss near the piston their mean (an extrapolation outside 10-20 mm)
     (1.5, "fourtakas", False): (0.0810, 1.823, 0.0255, 0.0, 0.01,
                                 "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm"),
-    # the same with the velocity filter at 30/s and the settle at coefh 1.2 (docs/notes/velocity-filter.md):
-    # 0.53 %/L on the Kobe wave at dp 20 mm, 1.17 %/L on the training wave (L 1.37 m) at dp 20 mm, 2.6 % near
-    # the piston in both: the power through the two
-    (1.5, "fourtakas", True): (0.0053 * 2.0 ** 2.78, 2.78, 0.026, 0.0, 0.02,
-                               "fitted on the Kobe A = 33 mm and the training waves at dp 20 mm"),
+    # the same with the velocity filter at 30/s and the settle at coefh 1.2 (docs/notes/velocity-filter.md), the
+    # Kobe wave: 0.53 %/L and 2.6 % near the piston at dp 20 mm (4 gauges); at dp 10 mm (3 gauges, 2-wave
+    # windows) 1.49 %/L and -0.3 %, the same height at 3 L within 0.4 % (0.959 against 0.963): the decay is not
+    # resolved between the two, first order in dp is assumed through the dp 20 mm point
+    (1.5, "fourtakas", True): (0.0053 * 2.0, 1.0, 0.026, 0.0, 0.01,
+                               "measured on the Kobe A = 33 mm wave at dp 20 and 10 mm (first order in dp assumed)"),
 }
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05

@@ -49,8 +49,8 @@ EMBEDDED_NAME = "default"
 #: configs/training.toml kept here so that it works from any install; it is
 #: sized to run end to end with SPH in a few minutes on 2 CPU cores (about
 #: 4,500 particles at dp = 2 cm, about 11 s of waves).  At that resolution the
-#: wave height spans only ~4 particles, so amplitudes come out low: it is a
-#: demonstration, not a validation case.
+#: wave height spans only ~4 particles: the wave arrives at the gauge with 0.97
+#: of the linear height, its bed pressure 5 % low (docs/notes/velocity-filter.md).
 DEFAULT_SCENE_TOML = """\
 [scene]
 name = "default"
@@ -92,7 +92,7 @@ coefsound = 14.0
 alpha = 0.0
 laminar_nu = 1e-6
 # 1.56 times the neighbours of coefh 1.2, settled at 1.2 (hydrostatic within 2 %), and a fourth-order
-# velocity filter that holds the particle-scale motion down: 1.2 %/L instead of 4.5 %/L, still
+# velocity filter that holds the particle-scale motion down: 0.34 %/L instead of 4.5 %/L, still
 # water 0.08 dp a second (docs/notes/velocity-filter.md)
 coefh = 1.5
 settle_coefh = 1.2
