@@ -60,6 +60,7 @@ filter_fit_over, filter_apply_over = stages.build_velocity_filter(nb.njit(inline
 piston_at = nb.njit(inline="always")(stepping.piston_at)
 time_step = nb.njit(inline="always")(stepping.time_step)
 filter_due = nb.njit(inline="always")(stepping.filter_due)
+filter_eps = nb.njit(inline="always")(stepping.filter_eps)
 
 #: particles per prange iteration (the contiguous chunks are shared out among the threads)
 CHUNK = 256
@@ -503,7 +504,7 @@ class CpuArrays(NamedTuple):
     B: object
     #: shifting's scratch and coefficient (its dt is set per step)
     Sh: object
-    #: the velocity filter's scratch and rate (its eps is set per step)
+    #: the velocity filter's scratch, clock and rate (its eps is set each time it runs)
     Vf: object
     #: the neighbour list (N.on = 0: none)
     N: object
@@ -678,7 +679,7 @@ def filter_velocities(W, Q):
     """The velocity filter with eps = rate x the time since it last ran (at most 1), right after a sort;
     with a team, its two passes as rounds of chunks."""
     F = W.Vf
-    eps = min(F.rate * F.elapsed[0], 1.0)
+    eps = filter_eps(F.rate, F.elapsed[0])
     F.elapsed[0] = 0.0
     if Q.shape[0]:
         chunks = n_chunks(W.P.x.shape[0])
@@ -936,8 +937,7 @@ def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, k
     for r in prange(members):
         team_member(r == 0, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
                                       nblocks, limits, B, Sh, Vf, N, Zu, Zw, KG, KG2), L, T, t, t_target,
-                    steps,
-                    piston_x, max_steps, Q, out)
+                    steps, piston_x, max_steps, Q, out)
 
 
 def _stale_with_imports(*kernels) -> None:
@@ -955,7 +955,8 @@ def _stale_with_imports(*kernels) -> None:
 
 _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, filter_velocities, interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
+                    boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, filter_velocities,
+                    interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
                     _correction_block, correction, _list_starts, _list_built, build_neighbours_team, force, team_task,
@@ -1047,7 +1048,8 @@ class CpuSolver(Solver):
         return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
                          self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting(),
-                         self.velocity_filter(), self._neighbours, *self._targets(), self.correction(), self._correction_odd)
+                         self.velocity_filter(), self._neighbours, *self._targets(), self.correction(),
+                         self._correction_odd)
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         done = evals = 0

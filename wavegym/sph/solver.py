@@ -16,8 +16,8 @@ import numpy as np
 
 from .state import (FLUID, Boundary, Constants, Correction, Shifting, Grid, Particles, Rates, Relaxation, Start, Step,
                     VelocityFilter)
-from .stepping import (DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, filter_due, piston_at,
-                       time_step)
+from .stepping import (DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, filter_due, filter_eps,
+                       piston_at, time_step)
 
 FLOAT_STATE = ("x", "z", "u", "w", "rho")
 #: the arrays a snapshot holds, with their dtypes on every backend
@@ -146,7 +146,7 @@ class Solver:
 
     def filter_velocities(self) -> None:
         """The velocity filter with eps = rate x the time since it last ran (at most 1), on a fresh sort."""
-        F = self.velocity_filter()._replace(eps=min(self.vf_rate * float(self.vf_elapsed[0]), 1.0))
+        F = self.velocity_filter()._replace(eps=filter_eps(self.vf_rate, float(self.vf_elapsed[0])))
         self._run(self.kernels.filter_fit, self.n, self.state(), self.grid(), self.constants, F)
         self._run(self.kernels.filter_apply, self.n, self.state(), self.grid(), self.constants, F)
         self.vf_elapsed[0] = 0.0

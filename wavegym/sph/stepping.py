@@ -43,6 +43,11 @@ def filter_due(rate, elapsed):
     return rate > 0.0 and rate * elapsed >= FILTER_EPS
 
 
+def filter_eps(rate, elapsed):
+    """The fraction of the finest mode the filter takes out when it runs: rate x elapsed, at most all of it."""
+    return min(rate * elapsed, 1.0)
+
+
 class LoopConstants(NamedTuple):
     """What a run of steps needs besides the particles: the time-step rule, the
     limits that stop it, the piston and the velocity damping."""
