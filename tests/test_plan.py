@@ -1,6 +1,7 @@
 """The planner: domain, resolution, duration, tier and cost against hand numbers."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -176,12 +177,25 @@ def test_cost_is_particles_times_steps_over_throughput():
     assert p.dt == pytest.approx(dt)
     assert p.est_steps == math.ceil((p.duration + p.sph_config.settle_run_time) / dt)
     assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT
-    assert p.est_seconds == pytest.approx(p.particles * p.est_steps / p.throughput)
+    # the benchmark measures a tank at coefh sqrt 2: a step's pairs grow as coefh^2
+    assert cfg.velocity_filter == 0
+    assert p.est_seconds == pytest.approx(p.particles * p.est_steps * (cfg.coefh / math.sqrt(2)) ** 2 / p.throughput)
     fluid = (p.domain_length / p.dp) * (0.4 / p.dp)
     assert fluid < p.particles < 1.05 * fluid  # boundary layers add a few percent
     # days on the CPU: the warning points at the GPU
     assert p.est_seconds > 3600
     assert any("GPU" in w and "CPU" in w for w in p.warnings)
+
+
+def test_a_steps_cost_follows_its_pairs_and_the_velocity_filter():
+    # the training scene runs coefh 1.5 with the filter: (1.5 / sqrt 2)^2 = 1.125 the pairs, +10 % the filter
+    p = plan(load_scene("training"))
+    assert p.sph_config.coefh == 1.5 and p.sph_config.velocity_filter > 0
+    assert planmod.step_cost_factor(p.sph_config) == pytest.approx(1.125 * 1.10)
+    bare = dataclasses.replace(p.sph_config, coefh=math.sqrt(2), velocity_filter=0.0)
+    assert planmod.step_cost_factor(bare) == pytest.approx(1.0)
+    assert p.est_seconds == pytest.approx(1.2375 * p.particles * p.est_steps / p.throughput)
+    assert "x 1.24 at" in p.describe() and "coefh 1.5 against 1.41, the velocity filter" in " ".join(p.reasons)
 
 
 def test_particle_estimate_matches_the_tanks_layout():
@@ -202,7 +216,7 @@ def test_throughput_from_the_benchmark_file_and_a_corrupt_one_ignored(tmp_path, 
     (cache / "throughput.json").write_text(json.dumps({"particle_steps_per_s": 2.5e6, "backend": "cpu"}))
     p = plan(load_scene("tiny"))
     assert p.throughput == 2.5e6 and "benchmark" in p.throughput_source
-    assert p.est_seconds == pytest.approx(p.particles * p.est_steps / 2.5e6)
+    assert p.est_seconds == pytest.approx(p.particles * p.est_steps * planmod.step_cost_factor(p.sph_config) / 2.5e6)
     (cache / "throughput.json").write_text("{not json")
     p = plan(load_scene("tiny"))
     assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT

@@ -56,7 +56,7 @@ class _Sine:
 
 def _cases(quick: bool, backend: str = "cpu"):
     """(name, dict of SPHConfig fields, moving piston?)"""
-    ref = dict(length=6.0, depth=0.4, dp=0.01, coefh=math.sqrt(2.0), diffusion="molteni", delta=0.1,
+    ref = dict(length=6.0, depth=0.4, dp=0.01, coefh=throughput.BENCH_COEFH, diffusion="molteni", delta=0.1,
                boundary_layers=3, scheme="symplectic", cfl=0.2, alpha=0.01)
     cases = [("piston_tank_6m_dp1cm", ref, True)]
     if backend == "cuda":

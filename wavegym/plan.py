@@ -45,6 +45,7 @@ from .probes import ELEVATION, PRESSURE, Probe
 from .scene import DEFAULT_STILL_DURATION, NoWaves, RecordWaves, RegularWaves, Scene, record_duration
 from .sph.backends import BACKENDS, resolve_backend  # noqa: F401 (BACKENDS: the env checks its argument)
 from .sph.config import SPHConfig
+from .throughput import BENCH_COEFH
 from .throughput import path as throughput_path
 from .throughput import read as read_measured_throughput
 
@@ -161,6 +162,9 @@ COUPLED_AUTO_SAVING = 0.5
 #: (2 threads; docs/validation.md); small tanks pay a fixed per-step cost, so
 #: the default sits below both.  A local `wavegym bench` result replaces it.
 DEFAULT_CPU_THROUGHPUT = 1.5e6
+#: the velocity filter's share of a step, on top of the step without it (in-process A/B on the
+#: default scene, filter at 30/s: 0.380 against 0.346 s an env step; docs/notes/velocity-filter.md)
+VELOCITY_FILTER_STEP_COST = 0.10
 #: a rough figure for one current GPU, for the "minutes on a GPU" hint
 GPU_THROUGHPUT_ESTIMATE = 300e6
 #: warn about the CPU run time above this (s)
@@ -295,8 +299,10 @@ class Plan:
         lines += [f"  - {r}" for r in self.reasons]
         cost = f"  cost: {_human_seconds(self.est_seconds)}"
         if self.tier in ("sph", "coupled"):
+            f = 1.0 if self.sph_config is None else step_cost_factor(self.sph_config)
             cost += (f" ({self.particles:,} particles x {self.est_steps:,} steps = "
-                     f"{self.particle_steps:.3g} particle-steps at {self.throughput:.3g} particle-steps/s, "
+                     f"{self.particle_steps:.3g} particle-steps{f' x {f:.2f}' if abs(f - 1) > 1e-9 else ''} "
+                     f"at {self.throughput:.3g} particle-steps/s, "
                      f"{self.throughput_source})")
         lines.append(cost)
         if self.window is not None and self.full_sph is not None:
@@ -708,6 +714,18 @@ def _settle_words(cfg: SPHConfig) -> str:
     return f"{cfg.settle_time:g} s settle"
 
 
+def step_cost_factor(cfg: SPHConfig) -> float:
+    """A particle-step of ``cfg`` against one of the benchmark's tanks (which the throughput is
+    measured on): its pairs, (coefh / BENCH_COEFH)^2, and the velocity filter's share."""
+    return (cfg.coefh / BENCH_COEFH) ** 2 * (1.0 + (VELOCITY_FILTER_STEP_COST if cfg.velocity_filter > 0 else 0.0))
+
+
+def _cost_words(cfg: SPHConfig) -> str:
+    f = step_cost_factor(cfg)
+    return f"; a step costs {f:.2f} of the benchmark's per particle (coefh {cfg.coefh:g} against " \
+           f"{BENCH_COEFH:.3g}{', the velocity filter' if cfg.velocity_filter > 0 else ''})" if abs(f - 1) > 1e-9 else ""
+
+
 def cost_rule(scene: Scene, cfg: SPHConfig, run_time: float, backend: str,
               throughput_file: Optional[Path]) -> Decision:
     """(particles, steps, dt, seconds, throughput, its source) of the SPH run on ``backend``."""
@@ -717,9 +735,9 @@ def cost_rule(scene: Scene, cfg: SPHConfig, run_time: float, backend: str,
                                    scene.obstacle)
     dt = cfg.cfl * cfg.h / cfg.c0
     steps = int(math.ceil((run_time + cfg.settle_run_time) / dt))
-    seconds = particles * steps / throughput
+    seconds = particles * steps * step_cost_factor(cfg) / throughput
     d.reasons.append(f"time step ~ cfl h / c0 = {cfg.cfl:g} x {cfg.h * 1e3:.3g} mm / {cfg.c0:.3g} m/s = {dt:.3g} s: "
-                     f"{steps:,} steps for {_settle_words(cfg)} + {run_time:.3g} s")
+                     f"{steps:,} steps for {_settle_words(cfg)} + {run_time:.3g} s{_cost_words(cfg)}")
     if seconds > SLOW_RUN_SECONDS and backend == "cpu":
         gpu = particles * steps / GPU_THROUGHPUT_ESTIMATE
         d.warnings.append(f"this run would take {_human_seconds(seconds)} on the CPU; on a GPU "
@@ -901,9 +919,9 @@ def _coupled(scene: Scene, wave: Wave, dp: Optional[float], run_time: float, bac
                                    cfg.obstacle)
     dt = cfg.cfl * cfg.h / cfg.c0
     steps = int(math.ceil((run_time - start + cfg.settle_run_time) / dt))
-    seconds = particles * steps / throughput
+    seconds = particles * steps * step_cost_factor(cfg) / throughput
     reasons.append(f"time step ~ cfl h / c0 = {dt:.3g} s: {steps:,} steps for {_settle_words(cfg)} + "
-                   f"{run_time - start:.3g} s of SPH")
+                   f"{run_time - start:.3g} s of SPH{_cost_words(cfg)}")
     domain, full_damping = domain_rule(scene, wave).value
     full = sph_config(scene, dp_used, domain, full_damping)
     fp, fs, _, fsec, _, _ = cost_rule(scene, full, run_time, backend_used, throughput_file).value

@@ -21,6 +21,9 @@ from typing import Optional
 from .cachedir import cache_dir
 
 KEY = "particle_steps_per_s"
+#: the smoothing length (coefh) of the benchmark's tanks: its figure is per particle-step at this
+#: coefh, and the work of a step is its pairs', which grow as coefh^2
+BENCH_COEFH = math.sqrt(2.0)
 
 
 def path() -> Path:
