@@ -177,9 +177,10 @@ def test_cost_is_particles_times_steps_over_throughput():
     assert p.dt == pytest.approx(dt)
     assert p.est_steps == math.ceil((p.duration + p.sph_config.settle_run_time) / dt)
     assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT
-    # the benchmark measures a tank at coefh sqrt 2: a step's pairs grow as coefh^2
-    assert cfg.velocity_filter == 0
-    assert p.est_seconds == pytest.approx(p.particles * p.est_steps * (cfg.coefh / math.sqrt(2)) ** 2 / p.throughput)
+    # the benchmark measures a tank at coefh sqrt 2: a step's pairs grow as coefh^2; the filter adds 10 %
+    assert cfg.velocity_filter > 0
+    assert p.est_seconds == pytest.approx(p.particles * p.est_steps * (cfg.coefh / math.sqrt(2)) ** 2 * 1.1
+                                          / p.throughput)
     fluid = (p.domain_length / p.dp) * (0.4 / p.dp)
     assert fluid < p.particles < 1.05 * fluid  # boundary layers add a few percent
     # days on the CPU: the warning points at the GPU

@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 from typing import Optional
 
+from ..reference import PAPER_NUMERICS
+
 DEFAULT_OUT = Path("runs") / "validation"
 
 
@@ -71,8 +73,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     t5.add_argument("--steady-cycles", type=int, default=None,
                     help="steady wave cycles to record after the front (default: the scene's)")
     t5.add_argument("--numerics", default=None, metavar="KEY=V[,KEY=V...]",
-                    help="replace keys of each scene's [numerics] (coefh=2,diffusion=molteni: the paper's), "
-                         "e.g. coefh=1.2,diffusion=fourtakas")
+                    help=f"replace keys of each scene's [numerics], e.g. {PAPER_NUMERICS} (the paper's)")
     t5.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     _sweep_args(t5)
 
