@@ -239,7 +239,8 @@ def test_plan_json_has_the_interface_keys():
 
 def test_describe_says_what_and_why():
     text = plan(load_scene(KOBE)).describe()
-    for needle in ("sph tier", "dp = 4.3 mm", "height lost by 24.6 m <= 5%", "expected SPH height at 24.6 m",
+    # the wave's height sets dp here (H/dp >= 10); the decay model keeps all of it over 24.6 m
+    for needle in ("sph tier", "dp = 4.5 mm", "H/dp >= 10", "expected SPH height at 24.6 m: 100%",
                    "damping zone", "front at the farthest probe", "cost"):
         assert needle in text
 
@@ -324,12 +325,14 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     p = plan(scene)
     assert "height lost by 24.6 m" in " ".join(p.reasons) and p.dp < p.wave_height / planmod.WAVE_HEIGHT_PER_DP
     own = dict(coefh=scene.numerics.coefh, diffusion=scene.numerics.diffusion, alpha=scene.numerics.alpha,
-               coefsound=scene.numerics.coefsound)
+               coefsound=scene.numerics.coefsound, velocity_filter=scene.numerics.velocity_filter)
     assert p.dp == pytest.approx(planmod._round_down(planmod.dp_for_travel(24.6, 1.15, 0.4, **own)))
-    # an explicit coarse dp is told how much of the wave will arrive (at 40 mm 0.39 was measured)
+    # an explicit coarse dp is told how much of the wave will arrive: the scene's numerics measured 0.491
+    # of the linear height at 24.6 m with dp 40 mm and 0.732 with 27 mm (docs/validation/sph_filter)
     coarse = plan(scene, dp=0.04)
     expect = planmod.travel_loss(0.04, 24.6, 1.15, 0.4, **own).ratio
-    assert 0.35 < expect < 0.45
+    assert expect == pytest.approx(0.491, abs=0.03)
+    assert planmod.travel_loss(0.027, 24.6, 1.15, 0.4, **own).ratio == pytest.approx(0.732, abs=0.03)
     assert any(f"arrive at 24.6 m with {expect:.0%}" in w for w in coarse.warnings), coarse.warnings
 
 
@@ -337,8 +340,8 @@ def test_default_scene_expected_height_against_its_measured_run():
     """The default scene (dp 20 mm, no artificial viscosity, laminar nu 1e-6, coefsound 14, coefh 1.5
     settled at 1.2, the velocity filter at 30/s; gauge at 2 L): the decay benchmark's training case
     measured 0.947 of the linear tier's height at 2 L (1.17 % per wavelength, 2.6 % near the piston) and
-    the scene's own cut tank 0.974 (docs/notes/velocity-filter.md).  The planner's model expects 0.96:
-    all of it numerical, none viscous.  With the former coefh 1.2 and no filter it expected 0.85
+    the scene's own cut tank 0.974 (docs/notes/velocity-filter.md).  The planner's model, fitted on the Kobe
+    T = 1.15 s wave (dp 40 and 27 mm), expects 0.94: all of it numerical, none viscous.  With the former coefh 1.2 and no filter it expected 0.85
     (measured 0.86), with alpha 0.01 besides 0.71 (measured 0.77), most of that the viscosity's."""
     p = plan(load_scene("default"))
     scene = load_scene("default")

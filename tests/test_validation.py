@@ -13,7 +13,7 @@ import pytest
 from wavegym import theory
 from wavegym.errors import SceneError
 from wavegym.cli import main
-from wavegym.reference import load_table5
+from wavegym.reference import PAPER_NUMERICS, load_table5
 from wavegym.validation import cache as vcache
 from wavegym.validation import table5 as T
 from wavegym.validation.convergence import decay_fit, hydrostatic_case
@@ -97,7 +97,7 @@ def test_numerics_override():
     assert T.spec_key(a)[0] != T.spec_key(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04))[0]
     sc = T.build_scene(a)
     assert (sc.numerics.coefh, sc.numerics.diffusion) == (1.2, "fourtakas")
-    assert sc.numerics.alpha == 1e-4 and sc.numerics.cfl == 0.3  # the scene's other numerics are kept
+    assert sc.numerics.velocity_filter == 30.0 and sc.numerics.cfl == 0.3  # the scene's other numerics are kept
     assert T.group_label(dict(tier="sph", dp=0.04, spec=a.to_dict())) == "sph dp=40 mm coefh1.2-fourtakas"
     for bad, words in (("coefh=9", "coefh must be <= 3"), ("coefx=1", "did you mean 'coefh'"),
                        ("diffusion=foo", "diffusion must be one of")):
@@ -219,8 +219,8 @@ def test_decay_fit():
 
 def test_hydrostatic_coarse():
     """The still 1.1 m tank at depth/dp = 10 with the paper's numerics (coefh 2, Molteni) and
-    with the Kobe scenes' (coefh 1.2, Fourtakas)."""
-    paper = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=(("coefh", 2.0), ("diffusion", "molteni")))
+    with the Kobe scenes' (coefh 1.5 settled at 1.2, the velocity filter, Fourtakas)."""
+    paper = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=T.parse_numerics(PAPER_NUMERICS))
     assert paper["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
     assert paper["diffusion"] == "molteni" and paper["coefh"] == 2.0
     # the bottom sensor reads low: the Molteni diffusion drains the density next to the bottom, more the
@@ -231,9 +231,10 @@ def test_hydrostatic_coarse():
     assert abs(paper["mid_error_pct"]) < 0.4 * abs(paper["error_pct"])
     assert paper["max_density_variation"] < 0.01
     # the Fourtakas diffusion leaves the hydrostatic part alone: the bottom sensor within 2 %
-    # of rho g h (measured -0.06 %, mid-depth +0.22 %, after the 8 s settle and 1 s)
+    # of rho g h (`wavegym validate hydrostatic`'s 2 s: -0.49 %, mid-depth -0.31 %; with coefh 1.2
+    # and alpha 1e-4 -0.06 and +0.22 % after 1 s)
     f = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0)
-    assert f["diffusion"] == "fourtakas" and f["coefh"] == 1.2
+    assert f["diffusion"] == "fourtakas" and f["coefh"] == 1.5
     assert abs(f["error_pct"]) < 2.0 and abs(f["mid_error_pct"]) < 2.0
 
 

@@ -96,11 +96,12 @@ DECAY_MODELS = {
     (1.5, "fourtakas", False): (0.0810, 1.823, 0.0255, 0.0, 0.01,
                                 "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm"),
     # the same with the velocity filter at 30/s and the settle at coefh 1.2 (docs/notes/velocity-filter.md), the
-    # Kobe wave: 0.53 %/L and 2.6 % near the piston at dp 20 mm (4 gauges); at dp 10 mm (3 gauges, 2-wave
-    # windows) 1.49 %/L and -0.3 %, the same height at 3 L within 0.4 % (0.959 against 0.963): the decay is not
-    # resolved between the two, first order in dp is assumed through the dp 20 mm point
-    (1.5, "fourtakas", True): (0.0053 * 2.0, 1.0, 0.026, 0.0, 0.01,
-                               "measured on the Kobe A = 33 mm wave at dp 20 and 10 mm (first order in dp assumed)"),
+    # Kobe scenes' numerics: on kobe_T1.15_A50.5_h0.40 over 2-24.6 m (docs/validation/sph_filter) d 4.55 and
+    # 1.84 %/L, g 5.3 and 3.0 % at dp 40 and 27 mm: the powers through the two.  The A = 33 mm wave at dp 20 mm
+    # (0.53 %/L, 2.6 %; 0.951 at 4 L) is within 0.6 % of the model at 4 L; at dp 10 mm it measured 0.959 at
+    # 3 L where the model gives 0.988: finer than 20 mm the model is optimistic
+    (1.5, "fourtakas", True): (0.0455, 2.31, 0.0533, 1.50, 0.02,
+                               "fitted at dp 40 and 27 mm (Kobe A = 50.5 mm), checked at 20 mm (A = 33 mm)"),
 }
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05

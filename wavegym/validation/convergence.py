@@ -282,7 +282,7 @@ def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: flo
     """A still tank settled and run for ``duration``; bottom pressure (mean of the last half) vs rho g h.
 
     The Kobe scenes' numerics, with ``numerics`` ((key, value), ... as ``--numerics``
-    gives them) replacing some (``coefh=2,diffusion=molteni``: the paper's Table 3).
+    gives them) replacing some (``reference.PAPER_NUMERICS``: the paper's Table 3).
     """
     from ..probes import PRESSURE, Probe
     from ..sph.config import SPHConfig
