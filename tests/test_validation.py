@@ -99,6 +99,8 @@ def test_numerics_override():
     assert (sc.numerics.coefh, sc.numerics.diffusion) == (1.2, "fourtakas")
     assert sc.numerics.velocity_filter == 30.0 and sc.numerics.cfl == 0.3  # the scene's other numerics are kept
     assert T.group_label(dict(tier="sph", dp=0.04, spec=a.to_dict())) == "sph dp=40 mm coefh1.2-fourtakas"
+    ran = {"coefh": 1.5, "diffusion": "fourtakas", "velocity_filter": 30.0}
+    assert T.group_label(dict(tier="sph", dp=0.027, scene_numerics=ran)) == "sph dp=27 mm coefh1.5-fourtakas-filter"
     for bad, words in (("coefh=9", "coefh must be <= 3"), ("coefx=1", "did you mean 'coefh'"),
                        ("diffusion=foo", "diffusion must be one of")):
         with pytest.raises(SceneError, match=words):

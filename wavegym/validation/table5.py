@@ -372,7 +372,8 @@ def group_label(r: dict) -> str:
     ran = r.get("scene_numerics")
     if isinstance(ran, dict) and "coefh" in ran and "diffusion" in ran:
         # what the case ran with, as its cache entry recorded the scene
-        return f"{tier} dp={r['dp'] * 1e3:g} mm coefh{ran['coefh']:g}-{ran['diffusion']}"
+        filt = "-filter" if (ran.get("velocity_filter") or 0) > 0 else ""
+        return f"{tier} dp={r['dp'] * 1e3:g} mm coefh{ran['coefh']:g}-{ran['diffusion']}{filt}"
     num = r.get("spec", {}).get("numerics")
     tag = " " + numerics_tag(num.items()) if num else ""
     return f"{tier} dp={r['dp'] * 1e3:g} mm{tag}"
