@@ -333,6 +333,9 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     expect = planmod.travel_loss(0.04, 24.6, 1.15, 0.4, **own).ratio
     assert expect == pytest.approx(0.491, abs=0.03)
     assert planmod.travel_loss(0.027, 24.6, 1.15, 0.4, **own).ratio == pytest.approx(0.732, abs=0.03)
+    # the T = 1.95 s wave at dp 40 mm, which the model was not fitted on, kept 0.748: the model (dp scaled by the
+    # depth) expects a little less; scaled by the wavelength it would have expected 0.92
+    assert 0.65 < planmod.travel_loss(0.04, 24.6, 1.95, 0.4, **own).ratio < 0.748
     assert any(f"arrive at 24.6 m with {expect:.0%}" in w for w in coarse.warnings), coarse.warnings
 
 

@@ -76,32 +76,37 @@ OBSTACLE_GAP_PER_DP = 10.0
 #: A = 50.5 mm, h = 0.4 m case at alpha = 1e-4.  One wavelength and one wave height were
 #: measured, over dp 27-40 mm: other waves and finer dp are an extrapolation.
 DECAY_REF_DP_OVER_L = 0.04 / 1.8247
-#: (coefh, diffusion, velocity filter on) -> (d_ref, p, g_ref, q, the finest dp measured, how it was measured);
-#: below that dp the model is an extrapolation (and says so)
+#: the same reference against the depth, for models whose loss follows depth/dp rather than dp/L
+DECAY_REF_DP_OVER_DEPTH = 0.04 / 0.4
+#: (coefh, diffusion, velocity filter on) -> (d_ref, p, g_ref, q, the finest dp measured, how it was measured,
+#: the length dp is scaled by: "wavelength" or "depth"); below that dp the model is an extrapolation (and says so)
 DECAY_MODELS = {
     # dp 40, 33, 27 mm over 2-24.6 m: d 6.09, 5.34, 4.54 %, g 11.6, 10.3, 7.1 % (docs/validation/sph_fourtakas)
-    (1.2, "fourtakas", False): (0.0612, 0.75, 0.120, 1.24, 0.027, "fitted at dp 40, 33, 27 mm"),
+    (1.2, "fourtakas", False): (0.0612, 0.75, 0.120, 1.24, 0.027, "fitted at dp 40, 33, 27 mm", "wavelength"),
     # 13.7 % over 2-24.6 m at 40 mm; p from 12.8, 11.1, 7.0 % at 40, 33, 27 mm over 2-8 m, where g ~ 0
-    (2.0, "molteni", False): (0.137, 1.54, 0.0, 1.0, 0.027, "fitted at dp 40, 33, 27 mm"),
+    (2.0, "molteni", False): (0.137, 1.54, 0.0, 1.0, 0.027, "fitted at dp 40, 33, 27 mm", "wavelength"),
     # dp 40 mm only, against the default over 2-8 m (7.5 and 9.2 % vs 6.6 %, docs/validation/decay_numerics)
-    (2.0, "fourtakas", False): (0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
-    (1.2, "molteni", False): (0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
+    (2.0, "fourtakas", False): (0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only", "wavelength"),
+    (1.2, "molteni", False): (0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only", "wavelength"),
     # the training wave at dp 20 mm against coefh 1.2's 4.51 %/L and 4.1 % near the piston
     # (docs/notes/training-numerics.md): coefh 1.35 4.79 %/L, 1.4 %
     (1.35, "fourtakas", False): (0.0612 * 4.79 / 4.51, 0.75, 0.120 * 1.4 / 4.1, 1.24, 0.02,
-                                 "measured on the training wave at dp 20 mm only"),
+                                 "measured on the training wave at dp 20 mm only", "wavelength"),
     # coefh 1.5, alpha 0 + laminar, the Kobe wave (T 1.15 s, A 33 mm, L 1.82 m; docs/validation/decay):
     # 2.30 %/L at dp 20 mm and 0.65 %/L at dp 10 mm (3 L), near the piston 2.4 and 2.7 %: the power through
     # the two points, the loss near the piston their mean (an extrapolation outside 10-20 mm)
     (1.5, "fourtakas", False): (0.0810, 1.823, 0.0255, 0.0, 0.01,
-                                "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm"),
+                                "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm", "wavelength"),
     # the same with the velocity filter at 30/s and the settle at coefh 1.2 (docs/notes/velocity-filter.md), the
     # Kobe scenes' numerics: on kobe_T1.15_A50.5_h0.40 over 2-24.6 m (docs/validation/sph_filter) d 4.55 and
-    # 1.84 %/L, g 5.3 and 3.0 % at dp 40 and 27 mm: the powers through the two.  The A = 33 mm wave at dp 20 mm
-    # (0.53 %/L, 2.6 %; 0.951 at 4 L) is within 0.6 % of the model at 4 L; at dp 10 mm it measured 0.959 at
-    # 3 L where the model gives 0.988: finer than 20 mm the model is optimistic
+    # 1.84 %/L, g 5.3 and 3.0 % at dp 40 and 27 mm: the powers through the two.  At dp 40 mm the T = 1.95 s
+    # wave (L 3.59 m) lost 3.57 %/L and 4.8 %, nearly what the T = 1.15 s one did: at fixed dp the loss per
+    # wavelength hardly follows L, so dp is scaled by the depth (as dp/L it would expect 0.95 %/L there).  The
+    # A = 33 mm wave at dp 20 mm (0.53 %/L, 2.6 %; 0.951 at 4 L) is within 0.6 % of the model at 4 L; at dp
+    # 10 mm it measured 0.959 at 3 L where the model gives 0.988: finer than 20 mm the model is optimistic
     (1.5, "fourtakas", True): (0.0455, 2.31, 0.0533, 1.50, 0.02,
-                               "fitted at dp 40 and 27 mm (Kobe A = 50.5 mm), checked at 20 mm (A = 33 mm)"),
+                               "fitted at dp 40 and 27 mm (Kobe A = 50.5 mm, T = 1.15 s), checked at T = 1.95 s "
+                               "and at 20 mm (A = 33 mm)", "depth"),
 }
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05
@@ -402,14 +407,15 @@ def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter=0
     L = 2 * math.pi / k
     cg = float(theory.group_velocity(T, h, g))
     model = DECAY_MODELS.get((round(float(coefh), 3), diffusion, float(velocity_filter) > 0.0))
-    d_ref, p, g_ref, q, finest, basis = model if model is not None else (*DECAY_MODELS[(1.2, "fourtakas", False)][:5],
-                                                                         None)
+    d_ref, p, g_ref, q, finest, basis, scale = model if model is not None else \
+        (*DECAY_MODELS[(1.2, "fourtakas", False)][:5], None, "wavelength")
+    ref_length, ref_ratio = (h, DECAY_REF_DP_OVER_DEPTH) if scale == "depth" else (L, DECAY_REF_DP_OVER_L)
     # the viscous rate 2 nu k^2 with nu = alpha h c0 / 8 is linear in dp: its value per metre of dp
     rate_per_dp = float(theory.viscous_decay_rate(T, h, alpha * coefh * math.sqrt(2.0) * coefsound
                                                   * math.sqrt(g * h) / 8.0, g))
 
     def at(dp: float) -> TravelLoss:
-        s = (dp / L) / DECAY_REF_DP_OVER_L
+        s = (dp / ref_length) / ref_ratio
         d = min(d_ref * s ** p, 0.999)
         g_loss = min(g_ref * s ** q, 0.999)
         numerical = (1.0 - g_loss) * (1.0 - d) ** (x / L)
