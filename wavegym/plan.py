@@ -71,10 +71,10 @@ OBSTACLE_GAP_PER_DP = 10.0
 #: height at x is the linear tier's times (1 - g) (1 - d)^(x/L) times the artificial
 #: viscosity's exp(-2 nu k^2 x / cg) (nu = alpha h c0 / 8, :func:`theory.viscous_decay_rate`).
 #: d is the numerical decay per wavelength, g the loss already there near the piston (the
-#: intercept of the decay fit), each a power of dp/L: d = d_ref ((dp/L)/DECAY_REF_DP_OVER_L)^p,
-#: g = g_ref ((dp/L)/DECAY_REF_DP_OVER_L)^q, per numerics, fitted on the Kobe T = 1.15 s,
-#: A = 50.5 mm, h = 0.4 m case at alpha = 1e-4.  One wavelength and one wave height were
-#: measured, over dp 27-40 mm: other waves and finer dp are an extrapolation.
+#: intercept of the decay fit), each a power of s, dp over the wavelength or the depth (per model)
+#: against dp 40 mm on the reference case: d = d_ref s^p, g = g_ref s^q, per numerics, fitted on the
+#: Kobe T = 1.15 s, A = 50.5 mm, h = 0.4 m case (L = 1.82 m) over dp 27-40 mm: other waves and finer
+#: dp are an extrapolation.
 DECAY_REF_DP_OVER_L = 0.04 / 1.8247
 #: the same reference against the depth, for models whose loss follows depth/dp rather than dp/L
 DECAY_REF_DP_OVER_DEPTH = 0.04 / 0.4
@@ -729,8 +729,10 @@ def step_cost_factor(cfg: SPHConfig) -> float:
 
 def _cost_words(cfg: SPHConfig) -> str:
     f = step_cost_factor(cfg)
-    return f"; a step costs {f:.2f} of the benchmark's per particle (coefh {cfg.coefh:g} against " \
-           f"{BENCH_COEFH:.3g}{', the velocity filter' if cfg.velocity_filter > 0 else ''})" if abs(f - 1) > 1e-9 else ""
+    if abs(f - 1.0) < 1e-9:
+        return ""
+    filt = ", the velocity filter" if cfg.velocity_filter > 0 else ""
+    return f"; a step costs {f:.2f} of the benchmark's per particle (coefh {cfg.coefh:g} against {BENCH_COEFH:.3g}{filt})"
 
 
 def cost_rule(scene: Scene, cfg: SPHConfig, run_time: float, backend: str,
