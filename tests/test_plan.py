@@ -12,6 +12,7 @@ from wavegym import theory
 from wavegym.errors import SceneError
 from wavegym.plan import build_model, estimate_particles, plan, read_throughput
 from wavegym.scene import load_scene, parse_scene
+from wavegym.sph.config import CPU_LIST_BELOW
 
 G = 9.81
 
@@ -178,7 +179,8 @@ def test_cost_is_particles_times_steps_over_throughput():
     assert p.est_steps == math.ceil((p.duration + p.sph_config.settle_run_time) / dt)
     assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT
     # the benchmark measures a tank at coefh sqrt 2: a step's pairs grow as coefh^2; the filter adds 10 %
-    assert cfg.velocity_filter > 0
+    # where it searches the cells (a tank too large for the CPU's neighbour list)
+    assert cfg.velocity_filter > 0 and p.particles >= CPU_LIST_BELOW
     assert p.est_seconds == pytest.approx(p.particles * p.est_steps * (cfg.coefh / math.sqrt(2)) ** 2 * 1.1
                                           / p.throughput)
     fluid = (p.domain_length / p.dp) * (0.4 / p.dp)
@@ -189,14 +191,20 @@ def test_cost_is_particles_times_steps_over_throughput():
 
 
 def test_a_steps_cost_follows_its_pairs_and_the_velocity_filter():
-    # the training scene runs coefh 1.5 with the filter: (1.5 / sqrt 2)^2 = 1.125 the pairs, +10 % the filter
+    # the training scene runs coefh 1.5 with the filter: (1.5 / sqrt 2)^2 = 1.125 the pairs, +3 % the filter
+    # over the CPU's neighbour list (its 4.5 k particles), +10 % where the filter searches the cells
     p = plan(load_scene("training"))
-    assert p.sph_config.coefh == 1.5 and p.sph_config.velocity_filter > 0
-    assert planmod.step_cost_factor(p.sph_config) == pytest.approx(1.125 * 1.10)
-    bare = dataclasses.replace(p.sph_config, coefh=math.sqrt(2), velocity_filter=0.0)
-    assert planmod.step_cost_factor(bare) == pytest.approx(1.0)
-    assert p.est_seconds == pytest.approx(1.2375 * p.particles * p.est_steps / p.throughput)
-    assert "x 1.24 at" in p.describe() and "coefh 1.5 against 1.41, the velocity filter" in " ".join(p.reasons)
+    cfg, n = p.sph_config, p.particles
+    assert cfg.coefh == 1.5 and cfg.velocity_filter > 0 and n < CPU_LIST_BELOW
+    assert planmod.step_cost_factor(cfg, n) == pytest.approx(1.125 * 1.03)
+    assert planmod.step_cost_factor(cfg, n, "cuda") == pytest.approx(1.125 * 1.10)
+    assert planmod.step_cost_factor(cfg, CPU_LIST_BELOW) == pytest.approx(1.125 * 1.10)
+    assert planmod.step_cost_factor(dataclasses.replace(cfg, neighbour_skin=0.0), n) == pytest.approx(1.125 * 1.10)
+    assert planmod.step_cost_factor(dataclasses.replace(cfg, boundary="mdbc"), n) == pytest.approx(1.125 * 1.10)
+    bare = dataclasses.replace(cfg, coefh=math.sqrt(2), velocity_filter=0.0)
+    assert planmod.step_cost_factor(bare, n) == pytest.approx(1.0)
+    assert p.est_seconds == pytest.approx(1.15875 * n * p.est_steps / p.throughput)
+    assert "x 1.16 at" in p.describe() and "coefh 1.5 against 1.41, the velocity filter" in " ".join(p.reasons)
 
 
 def test_particle_estimate_matches_the_tanks_layout():
@@ -217,7 +225,8 @@ def test_throughput_from_the_benchmark_file_and_a_corrupt_one_ignored(tmp_path, 
     (cache / "throughput.json").write_text(json.dumps({"particle_steps_per_s": 2.5e6, "backend": "cpu"}))
     p = plan(load_scene("tiny"))
     assert p.throughput == 2.5e6 and "benchmark" in p.throughput_source
-    assert p.est_seconds == pytest.approx(p.particles * p.est_steps * planmod.step_cost_factor(p.sph_config) / 2.5e6)
+    assert p.est_seconds == pytest.approx(p.particles * p.est_steps * planmod.step_cost_factor(p.sph_config, p.particles)
+                                          / 2.5e6)
     (cache / "throughput.json").write_text("{not json")
     p = plan(load_scene("tiny"))
     assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT

@@ -113,3 +113,35 @@ def test_the_finest_mode_loses_eps_and_a_long_one_keeps_all_but_kh4(mode):
     else:
         kh = 2 * np.pi / (40 * dp) * h
         assert np.all(np.abs(1 - kept) < EPS * kh ** 4), (kept, kh ** 4)
+
+
+def test_the_filter_over_the_neighbour_list_is_the_filter_from_the_cells():
+    """Over the pair-once list kept over steps (each pair's terms added to both particles, the blocks of
+    columns in two alternating sets) the filter is the brute-force definition's to round-off, after the
+    particles moved since the list was built (it is not sorted again); twice in a row (its sums are left
+    zero for the next run)."""
+    tank = _tank(lattice_jitter=0.2, neighbour_skin=0.3)
+    s = tank.solver
+    N = s._neighbours
+    assert N.on == 1
+    s._neighbours = N = N._replace(pairs=np.zeros(200_000, np.uint32))
+    assert cpu.build_neighbours(s.state(), s.grid(), s.cell, N) == 0
+    rng = np.random.default_rng(5)
+    # moved since the build by up to a quarter of the skin (the list is kept to half of it)
+    step = 0.25 * 0.3 * tank.h / np.sqrt(2.0)
+    s.x[:] += rng.uniform(-step, step, s.n) * (np.asarray(s.kind) == FLUID)
+    s.z[:] += rng.uniform(-step, step, s.n) * (np.asarray(s.kind) == FLUID)
+    n = s.n
+    for round_ in range(2):
+        u, w = rng.normal(0.0, 0.1, n), rng.normal(0.0, 0.1, n)
+        ur, wr = _reference(tank, u, w)
+        s.u[:] = u
+        s.w[:] = w
+        F = s.velocity_filter()._replace(eps=EPS)
+        W = s.arrays()
+        cpu.filter_listed(W.P, W.C, F, W.Fs, W.G, W.blocks, W.nblocks[0], W.N)
+        assert W.nblocks[0] >= 2  # both sets of blocks ran
+        assert np.abs(np.asarray(s.u) - u).max() > 1e-3, round_
+        np.testing.assert_allclose(s.u, ur, atol=1e-12)
+        np.testing.assert_allclose(s.w, wr, atol=1e-12)
+        assert not np.asarray(W.Fs.S).any() and not np.asarray(W.Fs.S2).any()

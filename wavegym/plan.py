@@ -44,7 +44,7 @@ from .models.window import CoupledWindow, placement_problem, window_probes
 from .probes import ELEVATION, PRESSURE, Probe
 from .scene import DEFAULT_STILL_DURATION, NoWaves, RecordWaves, RegularWaves, Scene, record_duration
 from .sph.backends import BACKENDS, resolve_backend  # noqa: F401 (BACKENDS: the env checks its argument)
-from .sph.config import SPHConfig
+from .sph.config import CPU_LIST_BELOW, SPHConfig
 from .throughput import BENCH_COEFH
 from .throughput import path as throughput_path
 from .throughput import read as read_measured_throughput
@@ -168,9 +168,11 @@ COUPLED_AUTO_SAVING = 0.5
 #: (2 threads; docs/validation.md); small tanks pay a fixed per-step cost, so
 #: the default sits below both.  A local `wavegym bench` result replaces it.
 DEFAULT_CPU_THROUGHPUT = 1.5e6
-#: the velocity filter's share of a step, on top of the step without it (in-process A/B on the
-#: default scene, filter at 30/s: 0.380 against 0.346 s an env step; docs/notes/velocity-filter.md)
-VELOCITY_FILTER_STEP_COST = 0.10
+#: the velocity filter's share of a step, on top of the step without it, where it runs over the CPU's
+#: neighbour list (below sph.config.CPU_LIST_BELOW particles; in-process A/B on the default scene, filter
+#: at 30/s: 1.025 the step without it, median of six processes) and where it searches the cells (larger
+#: tanks, the GPU: 0.380 against 0.346 s; docs/notes/velocity-filter.md)
+VELOCITY_FILTER_STEP_COST = {"listed": 0.03, "cells": 0.10}
 #: a rough figure for one current GPU, for the "minutes on a GPU" hint
 GPU_THROUGHPUT_ESTIMATE = 300e6
 #: warn about the CPU run time above this (s)
@@ -305,7 +307,7 @@ class Plan:
         lines += [f"  - {r}" for r in self.reasons]
         cost = f"  cost: {_human_seconds(self.est_seconds)}"
         if self.tier in ("sph", "coupled"):
-            f = 1.0 if self.sph_config is None else step_cost_factor(self.sph_config)
+            f = 1.0 if self.sph_config is None else step_cost_factor(self.sph_config, self.particles, self.backend)
             cost += (f" ({self.particles:,} particles x {self.est_steps:,} steps = "
                      f"{self.particle_steps:.3g} particle-steps{f' x {f:.2f}' if abs(f - 1) > 1e-9 else ''} "
                      f"at {self.throughput:.3g} particle-steps/s, "
@@ -721,14 +723,21 @@ def _settle_words(cfg: SPHConfig) -> str:
     return f"{cfg.settle_time:g} s settle"
 
 
-def step_cost_factor(cfg: SPHConfig) -> float:
+def step_cost_factor(cfg: SPHConfig, particles: int, backend: str = "cpu") -> float:
     """A particle-step of ``cfg`` against one of the benchmark's tanks (which the throughput is
-    measured on): its pairs, (coefh / BENCH_COEFH)^2, and the velocity filter's share."""
-    return (cfg.coefh / BENCH_COEFH) ** 2 * (1.0 + (VELOCITY_FILTER_STEP_COST if cfg.velocity_filter > 0 else 0.0))
+    measured on): its pairs, (coefh / BENCH_COEFH)^2, and the velocity filter's share (smaller where
+    it runs over the CPU's neighbour list)."""
+    if cfg.velocity_filter <= 0:
+        filt = 0.0
+    else:
+        listed = (backend == "cpu" and cfg.neighbour_list_allowed and cfg.neighbour_skin > 0
+                  and particles < CPU_LIST_BELOW)
+        filt = VELOCITY_FILTER_STEP_COST["listed" if listed else "cells"]
+    return (cfg.coefh / BENCH_COEFH) ** 2 * (1.0 + filt)
 
 
-def _cost_words(cfg: SPHConfig) -> str:
-    f = step_cost_factor(cfg)
+def _cost_words(cfg: SPHConfig, particles: int, backend: str) -> str:
+    f = step_cost_factor(cfg, particles, backend)
     if abs(f - 1.0) < 1e-9:
         return ""
     filt = ", the velocity filter" if cfg.velocity_filter > 0 else ""
@@ -744,11 +753,12 @@ def cost_rule(scene: Scene, cfg: SPHConfig, run_time: float, backend: str,
                                    scene.obstacle)
     dt = cfg.cfl * cfg.h / cfg.c0
     steps = int(math.ceil((run_time + cfg.settle_run_time) / dt))
-    seconds = particles * steps * step_cost_factor(cfg) / throughput
+    seconds = particles * steps * step_cost_factor(cfg, particles, backend) / throughput
     d.reasons.append(f"time step ~ cfl h / c0 = {cfg.cfl:g} x {cfg.h * 1e3:.3g} mm / {cfg.c0:.3g} m/s = {dt:.3g} s: "
-                     f"{steps:,} steps for {_settle_words(cfg)} + {run_time:.3g} s{_cost_words(cfg)}")
+                     f"{steps:,} steps for {_settle_words(cfg)} + {run_time:.3g} s"
+                     f"{_cost_words(cfg, particles, backend)}")
     if seconds > SLOW_RUN_SECONDS and backend == "cpu":
-        gpu = particles * steps / GPU_THROUGHPUT_ESTIMATE
+        gpu = particles * steps * step_cost_factor(cfg, particles, "cuda") / GPU_THROUGHPUT_ESTIMATE
         d.warnings.append(f"this run would take {_human_seconds(seconds)} on the CPU; on a GPU "
                           f"(~{GPU_THROUGHPUT_ESTIMATE:.0e} particle-steps/s) {_human_seconds(gpu)} "
                           "(--backend cuda), or coarsen with --dp")
@@ -928,9 +938,9 @@ def _coupled(scene: Scene, wave: Wave, dp: Optional[float], run_time: float, bac
                                    cfg.obstacle)
     dt = cfg.cfl * cfg.h / cfg.c0
     steps = int(math.ceil((run_time - start + cfg.settle_run_time) / dt))
-    seconds = particles * steps * step_cost_factor(cfg) / throughput
+    seconds = particles * steps * step_cost_factor(cfg, particles, backend_used) / throughput
     reasons.append(f"time step ~ cfl h / c0 = {dt:.3g} s: {steps:,} steps for {_settle_words(cfg)} + "
-                   f"{run_time - start:.3g} s of SPH{_cost_words(cfg)}")
+                   f"{run_time - start:.3g} s of SPH{_cost_words(cfg, particles, backend_used)}")
     domain, full_damping = domain_rule(scene, wave).value
     full = sph_config(scene, dp_used, domain, full_damping)
     fp, fs, _, fsec, _, _ = cost_rule(scene, full, run_time, backend_used, throughput_file).value

@@ -6,6 +6,11 @@ from dataclasses import dataclass, asdict
 from typing import Optional
 
 from .. import numerics
+
+#: the CPU keeps a neighbour list (``neighbour_skin``) only in tanks of fewer particles than this: measured
+#: on 2 cores, the list made steps 20-35 % faster at 2.5-26 k particles and none faster at 52 k
+#: (docs/notes/env-step-speed.md)
+CPU_LIST_BELOW = 32768
 from ..bodies import Obstacle
 from ..numerics import DIFFUSION_VARIANTS, SCHEMES, default
 from ..probes import Probe
@@ -68,7 +73,7 @@ class SPHConfig:
     #: the CPU's pair loop lists each particle's neighbours out to (2 + neighbour_skin) h and keeps the
     #: list (and the sort) while no particle can have moved neighbour_skin h / 2: the same pairs, fewer
     #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step),
-    #: nor in tanks of wavegym.sph.cpu.LIST_BELOW particles or more
+    #: nor in tanks of CPU_LIST_BELOW particles or more
     neighbour_skin: float = 0.1
     #: a coupled window's generation zone [0, relaxation_length] behind the piston (0: none): fluid
     #: velocities relaxed toward targets the tank's ``relaxation_source`` gives, at up to
@@ -149,6 +154,12 @@ class SPHConfig:
                 raise ValueError(f"SPHConfig.probes: pressure probe {p.name!r} z = {p.z} m outside [0, {self.top:g}]")
 
     # --- derived quantities --------------------------------------------------
+    @property
+    def neighbour_list_allowed(self) -> bool:
+        """Whether the CPU's pair loop may keep a neighbour list: not with mDBC or shifting, whose own
+        searches need a sort every step."""
+        return self.boundary != "mdbc" and self.shifting == "none"
+
     @property
     def h(self) -> float:
         """Smoothing length, 2-D convention of the paper's solver: coefh*sqrt(2)*dp."""

@@ -30,6 +30,7 @@ from numba import prange
 
 from ..fingerprint import source_fingerprint
 from . import stages, stepping, team
+from .config import CPU_LIST_BELOW
 from .solver import FLOAT_STATE, Kernels, Solver
 from .state import Boundary, Correction, Rates, Relaxation, Shifting, Step, VelocityFilter
 from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
@@ -52,6 +53,8 @@ pairs_listed_over, rates_listed_over = stages.build_listed(nb.njit(inline="alway
 boundary_densities_over = stages.build_boundary(nb.njit(inline="always"), nb.njit(**_stage))
 shift_of_over, shift_apply_over = stages.build_shifting(nb.njit(inline="always"), nb.njit(**_stage))
 filter_fit_over, filter_apply_over = stages.build_velocity_filter(nb.njit(inline="always"), nb.njit(**_stage))
+(filter_fit_listed_over, filter_fit_finish_over, filter_apply_listed_over,
+ filter_apply_finish_over) = stages.build_velocity_filter_listed(nb.njit(inline="always"), nb.njit(**_stage))
 (correction_clear_over, correction_symmetric_over, correction_listed_over, correction_invert_over,
  rates_symmetric_corrected_over, rates_listed_corrected_over) = stages.build_correction(
     nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
@@ -73,9 +76,9 @@ SERIAL_BELOW = 32768
 #: the neighbour list's storage: this many times the pairs of the build that outgrew it
 LIST_ROOM = 1.15
 #: tanks of at least this many particles search the cells after every sort instead of keeping a
-#: list: measured on 2 cores, the list made steps 20-35 % faster at 2.5-26 k particles and none
-#: faster at 52 k (docs/notes/env-step-speed.md)
-LIST_BELOW = SERIAL_BELOW
+#: list (every pass over the list runs on the calling thread: at most SERIAL_BELOW)
+LIST_BELOW = CPU_LIST_BELOW
+assert LIST_BELOW <= SERIAL_BELOW
 #: the most blocks of columns the pair loop's particles are split into (two alternating sets)
 MAX_BLOCKS = 64
 #: below this many particles a run of steps keeps a team of threads (team.py) instead of opening
@@ -514,6 +517,16 @@ class CpuArrays(NamedTuple):
     #: the kernel gradient correction's L (KG.on = 0: none) and the odd blocks' sums of its matrices
     KG: object
     KG2: object
+    #: the velocity filter's pair-once sums over the list (FilterSums)
+    Fs: object
+
+
+class FilterSums(NamedTuple):
+    """The velocity filter's sums over the neighbour list (n x stages.FILTER_SUMS each; zero between
+    runs): the even blocks' and the odd blocks' (no filter, or no list: 1 x FILTER_SUMS, unused)."""
+
+    S: object
+    S2: object
 
 
 @jit
@@ -674,13 +687,47 @@ def velocity_filter(P, G, C, F):
     filter_apply(P, G, C, F)
 
 
+@pjit
+def filter_listed(P, C, F, Fs, G, blocks, nb, N):
+    """The velocity filter over the neighbour list, each pair once (stages.build_velocity_filter_listed):
+    the fit's and the second pass's sums by the blocks of columns of :func:`interact` (the even ones into
+    Fs.S, the odd ones into Fs.S2), each followed by its per-particle finish on the calling thread (the
+    list is kept only below LIST_BELOW <= SERIAL_BELOW particles)."""
+    n = P.x.shape[0]
+    ncz = G.ncz
+    for j in prange(nb):
+        lo = G.cell_start[blocks[j] * ncz]
+        hi = G.cell_start[blocks[j + 1] * ncz]
+        filter_fit_listed_over(lo, hi, 1, P, C, Fs.S if j % 2 == 0 else Fs.S2, N.start, N.pairs)
+    filter_fit_finish_over(0, n, 1, P, C, F, Fs.S, Fs.S2)
+    for j in prange(nb):
+        lo = G.cell_start[blocks[j] * ncz]
+        hi = G.cell_start[blocks[j + 1] * ncz]
+        filter_apply_listed_over(lo, hi, 1, P, C, F, Fs.S if j % 2 == 0 else Fs.S2, N.start, N.pairs)
+    filter_apply_finish_over(0, n, 1, P, C, F, Fs.S, Fs.S2)
+
+
 @jit
 def filter_velocities(W, Q):
-    """The velocity filter with eps = rate x the time since it last ran (at most 1), right after a sort;
-    with a team, its two passes as rounds of chunks."""
+    """The velocity filter with eps = rate x the time since it last ran (at most 1): over the neighbour
+    list where one is kept (it holds every pair within 2h: no sort needed), else from the cells right
+    after a sort; with a team, its passes as rounds (blocks of columns and chunks, or chunks)."""
     F = W.Vf
     eps = filter_eps(F.rate, F.elapsed[0])
     F.elapsed[0] = 0.0
+    if W.N.on:
+        if Q.shape[0]:
+            chunks = n_chunks(W.P.x.shape[0])
+            blocks = W.nblocks[0]
+            drive_round(W, Q, team.open_round(Q, FILTER_FIT_PAIRS, blocks), blocks)
+            drive_round(W, Q, team.open_round(Q, FILTER_FIT_FINISH, chunks), chunks)
+            drive_round(W, Q, team.open_round(Q, FILTER_APPLY_PAIRS, blocks), blocks)
+            Q.view(np.float64)[team.PAYLOAD] = eps
+            drive_round(W, Q, team.open_round(Q, FILTER_APPLY_FINISH, chunks), chunks)
+        else:
+            filter_listed(W.P, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate, eps), W.Fs, W.G,
+                          W.blocks, W.nblocks[0], W.N)
+        return
     if Q.shape[0]:
         chunks = n_chunks(W.P.x.shape[0])
         drive_round(W, Q, team.open_round(Q, FILTER_FIT, chunks), chunks)
@@ -712,7 +759,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
     while t < t_target - 1e-12 and done < max_steps:
         due = filter_due(W.Vf.rate, W.Vf.elapsed[0])
         if N.on:  # sort and list again once a particle may have come within 2h of one not listed
-            if N.listed[0] == 0 or due or not moved_most(W.P, N, L.cfl * L.h / L.c0) <= N.half_skin:
+            if N.listed[0] == 0 or not moved_most(W.P, N, L.cfl * L.h / L.c0) <= N.half_skin:
                 outside = sort_all(W)
                 if outside:
                     return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -789,8 +836,10 @@ NO_TEAM = np.zeros(0, np.int64)
 #: fill, equation of state and rates cleared, odd blocks' sums added (and the step's limits), the
 #: Symplectic predictor, its corrector (their Step in the control array's payload)
 PAIR_BLOCKS, LIST_COUNT, LIST_FILL, BEFORE_PAIRS, AFTER_PAIRS, AFTER_PAIRS_LIMITS, PREDICT, CORRECT = range(1, 9)
-#: the velocity filter's two passes over chunks (the second's eps in the payload)
+#: the velocity filter's two passes from the cells, over chunks (the second's eps in the payload); over the
+#: list, each pass's pairs over the blocks of columns and its finish over chunks (the last's eps in the payload)
 FILTER_FIT, FILTER_APPLY = 9, 10
+FILTER_FIT_PAIRS, FILTER_FIT_FINISH, FILTER_APPLY_PAIRS, FILTER_APPLY_FINISH = 11, 12, 13, 14
 
 
 @jit
@@ -821,10 +870,17 @@ def _step_of(Q):
 
 @jit
 def team_task(W, Q, kind, k):
-    if kind == PAIR_BLOCKS:
+    if kind == PAIR_BLOCKS or kind == FILTER_FIT_PAIRS or kind == FILTER_APPLY_PAIRS:
         G = W.G
         lo = G.cell_start[W.blocks[k] * G.ncz]
         hi = G.cell_start[W.blocks[k + 1] * G.ncz]
+        if kind == FILTER_FIT_PAIRS:
+            filter_fit_listed_over(lo, hi, 1, W.P, W.C, W.Fs.S if k % 2 == 0 else W.Fs.S2, W.N.start, W.N.pairs)
+            return
+        if kind == FILTER_APPLY_PAIRS:
+            filter_apply_listed_over(lo, hi, 1, W.P, W.C, W.Vf, W.Fs.S if k % 2 == 0 else W.Fs.S2, W.N.start,
+                                     W.N.pairs)
+            return
         listed = W.N.on and W.N.listed[0] == 1
         if k % 2 == 0:
             _pair_block(lo, hi, W.P, G, W.C, W.R, W.cell, W.N, listed, W.KG)
@@ -853,6 +909,13 @@ def team_task(W, Q, kind, k):
         eps = Q.view(np.float64)[team.PAYLOAD]
         filter_apply_over(lo, hi, 1, W.P, W.G, W.C,
                           VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate, eps))
+    elif kind == FILTER_FIT_FINISH:
+        filter_fit_finish_over(lo, hi, 1, W.P, W.C, W.Vf, W.Fs.S, W.Fs.S2)
+    elif kind == FILTER_APPLY_FINISH:
+        F = W.Vf
+        eps = Q.view(np.float64)[team.PAYLOAD]
+        filter_apply_finish_over(lo, hi, 1, W.P, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate,
+                                                                      eps), W.Fs.S, W.Fs.S2)
     else:
         N = W.N
         pairs_listed_over(lo, hi, 1, W.P, W.G, W.cell, N.r_list2, N.start, N.pairs, 1 if kind == LIST_FILL else 0)
@@ -930,13 +993,13 @@ def team_member(driver, W, L, T, t, t_target, steps, piston_x, max_steps, Q, out
 
 @pjit
 def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks, nblocks, limits, B,
-                   Sh, Vf, N, Zu, Zw, KG, KG2, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
+                   Sh, Vf, N, Zu, Zw, KG, KG2, Fs, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
     """run_steps with a team of ``members`` threads in one parallel region: the first drives, the others
     serve its rounds.  The result goes to out (RunResult's fields in order).  CpuArrays comes in field by
     field: a parallel region cannot take a named tuple of named tuples."""
     for r in prange(members):
         team_member(r == 0, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
-                                      nblocks, limits, B, Sh, Vf, N, Zu, Zw, KG, KG2), L, T, t, t_target,
+                                      nblocks, limits, B, Sh, Vf, N, Zu, Zw, KG, KG2, Fs), L, T, t, t_target,
                     steps, piston_x, max_steps, Q, out)
 
 
@@ -956,6 +1019,7 @@ def _stale_with_imports(*kernels) -> None:
 _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
                     boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, filter_velocities,
+                    filter_listed,
                     interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
@@ -991,6 +1055,7 @@ class CpuSolver(Solver):
         self._correction_odd = Correction(*(np.zeros(1) for _ in range(3)), 0, 2.0, 1.0)
         self._neighbours = Neighbours(np.zeros(n + 1, np.int64), np.zeros(0, np.uint32), np.zeros(0), np.zeros(0),
                                       np.zeros(1, np.int64), 0.0, 0.0, 0)
+        self._filter_sums = FilterSums(*(np.zeros((1, stages.FILTER_SUMS)) for _ in range(2)))
 
     def set_neighbour_skin(self, skin: float) -> None:
         """Keep the pair loop's neighbours in a list over steps, out to 2h + skin (m), below
@@ -999,11 +1064,12 @@ class CpuSolver(Solver):
         N = self._neighbours
         if skin <= 0.0 or self.n >= LIST_BELOW:
             self._neighbours = N._replace(on=0, pairs=np.zeros(0, np.uint32), xb=np.zeros(0), zb=np.zeros(0))
-            return
-        reach = 2.0 * self.constants.h + skin
-        self._neighbours = N._replace(xb=np.zeros(self.n), zb=np.zeros(self.n), r_list2=float(reach * reach),
-                                      half_skin=float(0.5 * skin), on=1)
-        N.listed[0] = 0
+        else:
+            reach = 2.0 * self.constants.h + skin
+            self._neighbours = N._replace(xb=np.zeros(self.n), zb=np.zeros(self.n), r_list2=float(reach * reach),
+                                          half_skin=float(0.5 * skin), on=1)
+            N.listed[0] = 0
+        self._size_filter_sums()
 
     def _place(self, host: np.ndarray, dtype) -> np.ndarray:
         return np.array(host, dtype=dtype)
@@ -1033,6 +1099,16 @@ class CpuSolver(Solver):
         self._nblocks[0] = column_blocks(self.cell_start, G.ncx, G.ncz, G.reach, self._blocks)
         return 0
 
+    def set_velocity_filter(self, rate: float) -> None:
+        super().set_velocity_filter(rate)
+        self._size_filter_sums()
+
+    def _size_filter_sums(self) -> None:
+        """The filter's sums over the list: a row per particle where both are on, else one unused row."""
+        rows = self.n if self.vf_rate > 0.0 and self._neighbours.on else 1
+        if self._filter_sums.S.shape[0] != rows:
+            self._filter_sums = FilterSums(*(np.zeros((rows, stages.FILTER_SUMS)) for _ in range(2)))
+
     def set_correction(self, mode: int, surface: float, l_max: float) -> None:
         super().set_correction(mode, surface, l_max)
         self._correction_odd = Correction(*(np.zeros(self.n) for _ in range(3)), int(mode), float(surface),
@@ -1049,7 +1125,7 @@ class CpuSolver(Solver):
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
                          self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting(),
                          self.velocity_filter(), self._neighbours, *self._targets(), self.correction(),
-                         self._correction_odd)
+                         self._correction_odd, self._filter_sums)
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         done = evals = 0
@@ -1117,5 +1193,5 @@ class CpuSolver(Solver):
         N = self._neighbours
         return [self.cid, self.cell, self._blocks, self._nblocks, self.perm, self.cell_start, self._cursor,
                 self._iscratch, self._kscratch, self._limits, *self._odd, N.start, N.pairs, N.xb, N.zb,
-                *self._correction_odd[:3]]
+                *self._correction_odd[:3], *self._filter_sums]
 

@@ -857,6 +857,20 @@ def build_shifting(compile, compile_stage=None):
     return compile_stage(shift_of), compile_stage(shift_apply)
 
 
+def filter_fit_row(m00, m01, m02, m11, m12, m22):
+    """The first row (c0, c1, c2) of the inverse of the velocity filter's moment matrix M (symmetric,
+    its sums of V_b W_ab (1, dx, dz) (x) (1, dx, dz)): the fit's value at the particle is c0 S0 + c1 S1
+    + c2 S2 of the velocity's sums.  (0, 0, 0) where det M <= FILTER_DET_MIN M00 M11 M22 (neighbours
+    nearly on a line, or too few): the particle is not filtered."""
+    k00 = m11 * m22 - m12 * m12
+    k01 = m02 * m12 - m01 * m22
+    k02 = m01 * m12 - m02 * m11
+    det = m00 * k00 + m01 * k01 + m02 * k02
+    if not det > FILTER_DET_MIN * m00 * m11 * m22:
+        return 0.0, 0.0, 0.0
+    return k00 / det, k01 / det, k02 / det
+
+
 def build_velocity_filter(compile, compile_stage=None):
     """The velocity filter stages compiled for a backend: ``filter_fit(lo, hi, stride, P, G, C, F)`` and
     ``filter_apply(lo, hi, stride, P, G, C, F)``, F a :class:`~wavegym.sph.state.VelocityFilter`.
@@ -870,6 +884,7 @@ def build_velocity_filter(compile, compile_stage=None):
     compile_stage = compile_stage or compile
     kernel = compile(K.wendland_w)
     window = compile(neighbour_window)
+    fit_row = compile(filter_fit_row)
 
     def filter_fit(lo, hi, stride, P, G, C, F):
         """Each fluid particle's fit coefficients (F.c0, c1, c2) and residual (F.ru, F.rw); zero for a
@@ -917,15 +932,9 @@ def build_velocity_filter(compile, compile_stage=None):
                     w0 += wt * P.w[b]
                     w1 += wt * P.w[b] * dx
                     w2 += wt * P.w[b] * dz
-            k00 = m11 * m22 - m12 * m12
-            k01 = m02 * m12 - m01 * m22
-            k02 = m01 * m12 - m02 * m11
-            det = m00 * k00 + m01 * k01 + m02 * k02
-            if not det > FILTER_DET_MIN * m00 * m11 * m22:
+            c0, c1, c2 = fit_row(m00, m01, m02, m11, m12, m22)
+            if c0 == 0.0:
                 continue
-            c0 = k00 / det
-            c1 = k01 / det
-            c2 = k02 / det
             F.c0[a] = c0
             F.c1[a] = c1
             F.c2[a] = c2
@@ -968,6 +977,188 @@ def build_velocity_filter(compile, compile_stage=None):
             P.w[a] = P.w[a] - F.eps * (sw - F.rw[a])
 
     return compile_stage(filter_fit), compile_stage(filter_apply)
+
+
+#: the velocity filter's pair-once sums per particle (columns of ``S``): the moments M00, M01, M02,
+#: M11, M12, M22 and the velocities' U0, U1, U2, W0, W1, W2; the second pass reuses columns 0 and 1
+FILTER_SUMS = 12
+
+
+def build_velocity_filter_listed(compile, compile_stage=None):
+    """The velocity filter of :func:`build_velocity_filter` over the pair-once neighbour list (the CPU's):
+    ``filter_fit_listed(lo, hi, stride, P, C, S, start, nbr)`` adds each listed fluid pair's moments to
+    both particles' sums in S (n x FILTER_SUMS; the blocks of columns and the two alternating sets of
+    :func:`rates_listed`: the odd blocks into S2), ``filter_fit_finish(lo, hi, stride, P, C, F, S, S2)``
+    turns each particle's sums and its own term into its fit and residual,
+    ``filter_apply_listed(lo, hi, stride, P, C, F, S, start, nbr)`` sums the residuals' fits the same
+    way and ``filter_apply_finish(lo, hi, stride, P, C, F, S, S2)`` takes eps R(R(v)) off each fluid
+    velocity and leaves S and S2 zero for the next run.  The same sums as the gather, in another order
+    (round-off); no sort needed: the list holds every pair within 2h (``Neighbours``)."""
+    compile_stage = compile_stage or compile
+    kernel = compile(K.wendland_w)
+    fit_row = compile(filter_fit_row)
+
+    def filter_fit_listed(lo, hi, stride, P, C, S, start, nbr):
+        """For pair (a, b), b's velocity weighted V_b W_ab into a's sums at dx = (x_b - x_a) / h, a's
+        weighted V_a W_ab into b's at -dx."""
+        x = P.x
+        z = P.z
+        kind = P.kind
+        h_inv = 1.0 / C.h
+        r_max2 = 4.0 * C.h * C.h
+        for a in range(lo, hi, stride):
+            if kind[a] != FLUID:
+                continue
+            xa = x[a]
+            za = z[a]
+            ua = P.u[a]
+            wa = P.w[a]
+            va = C.mass / P.rho[a]
+            m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+            u0 = u1 = u2 = w0 = w1 = w2 = 0.0
+            for k in range(uint64(start[a]), uint64(start[a + 1])):
+                b = uint64(nbr[k])
+                if kind[b] != FLUID:
+                    continue
+                dx = x[b] - xa
+                dz = z[b] - za
+                r2 = dx * dx + dz * dz
+                if r2 >= r_max2:
+                    continue
+                wk = kernel(math.sqrt(r2), h_inv, C.alpha_d)
+                tb = C.mass / P.rho[b] * wk
+                ta = va * wk
+                dx *= h_inv
+                dz *= h_inv
+                xx = dx * dx
+                xz = dx * dz
+                zz = dz * dz
+                ub = P.u[b]
+                wb = P.w[b]
+                m00 += tb
+                m01 += tb * dx
+                m02 += tb * dz
+                m11 += tb * xx
+                m12 += tb * xz
+                m22 += tb * zz
+                u0 += tb * ub
+                u1 += tb * ub * dx
+                u2 += tb * ub * dz
+                w0 += tb * wb
+                w1 += tb * wb * dx
+                w2 += tb * wb * dz
+                S[b, 0] += ta
+                S[b, 1] -= ta * dx
+                S[b, 2] -= ta * dz
+                S[b, 3] += ta * xx
+                S[b, 4] += ta * xz
+                S[b, 5] += ta * zz
+                S[b, 6] += ta * ua
+                S[b, 7] -= ta * ua * dx
+                S[b, 8] -= ta * ua * dz
+                S[b, 9] += ta * wa
+                S[b, 10] -= ta * wa * dx
+                S[b, 11] -= ta * wa * dz
+            S[a, 0] += m00
+            S[a, 1] += m01
+            S[a, 2] += m02
+            S[a, 3] += m11
+            S[a, 4] += m12
+            S[a, 5] += m22
+            S[a, 6] += u0
+            S[a, 7] += u1
+            S[a, 8] += u2
+            S[a, 9] += w0
+            S[a, 10] += w1
+            S[a, 11] += w2
+
+    def filter_fit_finish(lo, hi, stride, P, C, F, S, S2):
+        """Each fluid particle's fit (F.c0, c1, c2) and residual (F.ru, F.rw) from S + S2 and its own
+        term (a is among its neighbours, at dx = 0); zero for a wall and a particle too alone to fit.
+        Columns 0 and 1 are cleared for the second pass's sums."""
+        w_own = kernel(0.0, 1.0 / C.h, C.alpha_d)
+        for a in range(lo, hi, stride):
+            F.c0[a] = 0.0
+            F.c1[a] = 0.0
+            F.c2[a] = 0.0
+            F.ru[a] = 0.0
+            F.rw[a] = 0.0
+            if P.kind[a] == FLUID:
+                t = C.mass / P.rho[a] * w_own
+                c0, c1, c2 = fit_row(S[a, 0] + S2[a, 0] + t, S[a, 1] + S2[a, 1], S[a, 2] + S2[a, 2],
+                                     S[a, 3] + S2[a, 3], S[a, 4] + S2[a, 4], S[a, 5] + S2[a, 5])
+                if c0 != 0.0:
+                    F.c0[a] = c0
+                    F.c1[a] = c1
+                    F.c2[a] = c2
+                    ua = P.u[a]
+                    wa = P.w[a]
+                    F.ru[a] = (c0 * (S[a, 6] + S2[a, 6] + t * ua) + c1 * (S[a, 7] + S2[a, 7])
+                               + c2 * (S[a, 8] + S2[a, 8]) - ua)
+                    F.rw[a] = (c0 * (S[a, 9] + S2[a, 9] + t * wa) + c1 * (S[a, 10] + S2[a, 10])
+                               + c2 * (S[a, 11] + S2[a, 11]) - wa)
+            S[a, 0] = 0.0
+            S[a, 1] = 0.0
+            S2[a, 0] = 0.0
+            S2[a, 1] = 0.0
+
+    def filter_apply_listed(lo, hi, stride, P, C, F, S, start, nbr):
+        """For pair (a, b), b's residual weighted by a's fit at b into a's sums (columns 0, 1), a's by
+        b's fit at a into b's; an unfiltered particle's fit (and residual) is zero."""
+        x = P.x
+        z = P.z
+        kind = P.kind
+        h_inv = 1.0 / C.h
+        r_max2 = 4.0 * C.h * C.h
+        for a in range(lo, hi, stride):
+            if kind[a] != FLUID:
+                continue
+            xa = x[a]
+            za = z[a]
+            ca0 = F.c0[a]
+            ca1 = F.c1[a]
+            ca2 = F.c2[a]
+            rua = F.ru[a]
+            rwa = F.rw[a]
+            va = C.mass / P.rho[a]
+            su = 0.0
+            sw = 0.0
+            for k in range(uint64(start[a]), uint64(start[a + 1])):
+                b = uint64(nbr[k])
+                if kind[b] != FLUID:
+                    continue
+                dx = x[b] - xa
+                dz = z[b] - za
+                r2 = dx * dx + dz * dz
+                if r2 >= r_max2:
+                    continue
+                wk = kernel(math.sqrt(r2), h_inv, C.alpha_d)
+                dx *= h_inv
+                dz *= h_inv
+                tb = C.mass / P.rho[b] * wk * (ca0 + ca1 * dx + ca2 * dz)
+                su += tb * F.ru[b]
+                sw += tb * F.rw[b]
+                ta = va * wk * (F.c0[b] - F.c1[b] * dx - F.c2[b] * dz)
+                S[b, 0] += ta * rua
+                S[b, 1] += ta * rwa
+            S[a, 0] += su
+            S[a, 1] += sw
+
+    def filter_apply_finish(lo, hi, stride, P, C, F, S, S2):
+        """v_a -= eps (fit of the residuals at a - R_a) for each filtered particle; S, S2 left zero."""
+        w_own = kernel(0.0, 1.0 / C.h, C.alpha_d)
+        for a in range(lo, hi, stride):
+            c0 = F.c0[a]
+            if c0 != 0.0:
+                t = C.mass / P.rho[a] * w_own * c0
+                P.u[a] = P.u[a] - F.eps * (S[a, 0] + S2[a, 0] + t * F.ru[a] - F.ru[a])
+                P.w[a] = P.w[a] - F.eps * (S[a, 1] + S2[a, 1] + t * F.rw[a] - F.rw[a])
+            for j in range(FILTER_SUMS):
+                S[a, j] = 0.0
+                S2[a, j] = 0.0
+
+    return (compile_stage(filter_fit_listed), compile_stage(filter_fit_finish), compile_stage(filter_apply_listed),
+            compile_stage(filter_apply_finish))
 
 
 def build_correction(compile, compile_stage=None, compile_pair=None):

@@ -139,8 +139,8 @@ class SPHTank(WaveModel):
         if cfg.gradient_correction != "none":
             self.solver.set_correction(GRADIENT_CORRECTIONS.index(cfg.gradient_correction),
                                        cfg.gradient_correction_surface, cfg.gradient_correction_max)
-        #: the pair loop keeps a neighbour list (not with mDBC or shifting, whose searches sort every step)
-        self._listed = cfg.boundary != "mdbc" and cfg.shifting == "none"
+        #: the pair loop keeps a neighbour list (SPHConfig.neighbour_list_allowed)
+        self._listed = cfg.neighbour_list_allowed
         self._set_list_skin(cfg.neighbour_skin)
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
