@@ -191,20 +191,20 @@ def test_cost_is_particles_times_steps_over_throughput():
 
 
 def test_a_steps_cost_follows_its_pairs_and_the_velocity_filter():
-    # the training scene runs coefh 1.5 with the filter: (1.5 / sqrt 2)^2 = 1.125 the pairs, +3 % the filter
+    # the training scene runs coefh 1.5 with the filter: (1.5 / sqrt 2)^2 = 1.125 the pairs, +4 % the filter
     # over the CPU's neighbour list (its 4.5 k particles), +10 % where the filter searches the cells
     p = plan(load_scene("training"))
     cfg, n = p.sph_config, p.particles
     assert cfg.coefh == 1.5 and cfg.velocity_filter > 0 and n < CPU_LIST_BELOW
-    assert planmod.step_cost_factor(cfg, n) == pytest.approx(1.125 * 1.03)
+    assert planmod.step_cost_factor(cfg, n) == pytest.approx(1.125 * 1.04)
     assert planmod.step_cost_factor(cfg, n, "cuda") == pytest.approx(1.125 * 1.10)
     assert planmod.step_cost_factor(cfg, CPU_LIST_BELOW) == pytest.approx(1.125 * 1.10)
     assert planmod.step_cost_factor(dataclasses.replace(cfg, neighbour_skin=0.0), n) == pytest.approx(1.125 * 1.10)
     assert planmod.step_cost_factor(dataclasses.replace(cfg, boundary="mdbc"), n) == pytest.approx(1.125 * 1.10)
     bare = dataclasses.replace(cfg, coefh=math.sqrt(2), velocity_filter=0.0)
     assert planmod.step_cost_factor(bare, n) == pytest.approx(1.0)
-    assert p.est_seconds == pytest.approx(1.15875 * n * p.est_steps / p.throughput)
-    assert "x 1.16 at" in p.describe() and "coefh 1.5 against 1.41, the velocity filter" in " ".join(p.reasons)
+    assert p.est_seconds == pytest.approx(1.17 * n * p.est_steps / p.throughput)
+    assert "x 1.17 at" in p.describe() and "coefh 1.5 against 1.41, the velocity filter" in " ".join(p.reasons)
 
 
 def test_particle_estimate_matches_the_tanks_layout():

@@ -253,8 +253,9 @@ def test_the_neighbour_list_never_misses_a_pair_over_a_moving_run():
 def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch, velocity_filter):
     """One call, a call per step, storage grown at every build that needs more (no room to
     spare), and with a team of threads or without one give the same particles to the last bit;
-    the cells searched after every sort give them to round-off.  With the velocity filter (its
-    passes rounds of the team, a sort forced when it is due) the same."""
+    the cells searched after every sort give them to round-off.  With the velocity filter the same
+    (over the list: its pair sums as rounds of blocks of columns, no sort forced; from the cells after
+    a sort forced when it is due)."""
     import numba
 
     from wavegym.sph import cpu, team

@@ -169,10 +169,10 @@ COUPLED_AUTO_SAVING = 0.5
 #: the default sits below both.  A local `wavegym bench` result replaces it.
 DEFAULT_CPU_THROUGHPUT = 1.5e6
 #: the velocity filter's share of a step, on top of the step without it, where it runs over the CPU's
-#: neighbour list (below sph.config.CPU_LIST_BELOW particles; in-process A/B on the default scene, filter
-#: at 30/s: 1.025 the step without it, median of six processes) and where it searches the cells (larger
-#: tanks, the GPU: 0.380 against 0.346 s; docs/notes/velocity-filter.md)
-VELOCITY_FILTER_STEP_COST = {"listed": 0.03, "cells": 0.10}
+#: neighbour list (below sph.config.CPU_LIST_BELOW particles) and where it searches the cells (larger
+#: tanks, the GPU); on the default scene, one thread, its passes timed against a force evaluation: 4.4 %
+#: and 7.2 % + 1.6 % for the sort it forces (docs/notes/env-step-speed.md)
+VELOCITY_FILTER_STEP_COST = {"listed": 0.04, "cells": 0.10}
 #: a rough figure for one current GPU, for the "minutes on a GPU" hint
 GPU_THROUGHPUT_ESTIMATE = 300e6
 #: warn about the CPU run time above this (s)

@@ -687,20 +687,21 @@ def velocity_filter(P, G, C, F):
     filter_apply(P, G, C, F)
 
 
-@pjit
+@jit
 def filter_listed(P, C, F, Fs, G, blocks, nb, N):
-    """The velocity filter over the neighbour list, each pair once (stages.build_velocity_filter_listed):
-    the fit's and the second pass's sums by the blocks of columns of :func:`interact` (the even ones into
-    Fs.S, the odd ones into Fs.S2), each followed by its per-particle finish on the calling thread (the
-    list is kept only below LIST_BELOW <= SERIAL_BELOW particles)."""
+    """The velocity filter over the neighbour list, each pair once (stages.build_velocity_filter_listed),
+    on the calling thread: the fit's and the second pass's sums by the blocks of columns of :func:`interact`
+    (the even ones into Fs.S, the odd ones into Fs.S2, as a team's rounds add them: the same sums), each
+    followed by its per-particle finish.  Without a team a run that keeps a list has one thread (or the
+    kernel gradient correction on): no parallel region here, whose compile costs more than it would buy."""
     n = P.x.shape[0]
     ncz = G.ncz
-    for j in prange(nb):
+    for j in range(nb):
         lo = G.cell_start[blocks[j] * ncz]
         hi = G.cell_start[blocks[j + 1] * ncz]
         filter_fit_listed_over(lo, hi, 1, P, C, Fs.S if j % 2 == 0 else Fs.S2, N.start, N.pairs)
     filter_fit_finish_over(0, n, 1, P, C, F, Fs.S, Fs.S2)
-    for j in prange(nb):
+    for j in range(nb):
         lo = G.cell_start[blocks[j] * ncz]
         hi = G.cell_start[blocks[j + 1] * ncz]
         filter_apply_listed_over(lo, hi, 1, P, C, F, Fs.S if j % 2 == 0 else Fs.S2, N.start, N.pairs)

@@ -33,8 +33,9 @@ QUADRATIC, HERMITE = 0, 1
 #: node spacing (s) of the Hermite table of a motion without exact segments
 HERMITE_DT = 1e-3
 
-#: the velocity filter runs once rate x (time since it last ran) reaches this, right after a sort
-#: (forced where a neighbour list would not sort): a few steps' worth of eps at once, not every step
+#: the velocity filter runs once rate x (time since it last ran) reaches this: a few steps' worth of
+#: eps at once, not every step.  From the cells it runs right after a sort (forced if none is due); over
+#: the CPU's neighbour list, which holds every pair within 2h between its builds, without one
 FILTER_EPS = 0.2
 
 
