@@ -998,19 +998,27 @@ def build_velocity_filter_listed(compile, compile_stage=None):
     kernel = compile(K.wendland_w)
     fit_row = compile(filter_fit_row)
 
+    def fluid_pair(xa, za, b, P, r_max2):
+        """(dx, dz, r^2) from (xa, za) to particle b, r^2 = -1 where b is a wall or 2h or more away."""
+        if P.kind[b] != FLUID:
+            return 0.0, 0.0, -1.0
+        dx = P.x[b] - xa
+        dz = P.z[b] - za
+        r2 = dx * dx + dz * dz
+        return dx, dz, (r2 if r2 < r_max2 else -1.0)
+
+    offset = compile(fluid_pair)
+
     def filter_fit_listed(lo, hi, stride, P, C, S, start, nbr):
         """For pair (a, b), b's velocity weighted V_b W_ab into a's sums at dx = (x_b - x_a) / h, a's
         weighted V_a W_ab into b's at -dx."""
-        x = P.x
-        z = P.z
-        kind = P.kind
         h_inv = 1.0 / C.h
         r_max2 = 4.0 * C.h * C.h
         for a in range(lo, hi, stride):
-            if kind[a] != FLUID:
+            if P.kind[a] != FLUID:
                 continue
-            xa = x[a]
-            za = z[a]
+            xa = P.x[a]
+            za = P.z[a]
             ua = P.u[a]
             wa = P.w[a]
             va = C.mass / P.rho[a]
@@ -1018,12 +1026,8 @@ def build_velocity_filter_listed(compile, compile_stage=None):
             u0 = u1 = u2 = w0 = w1 = w2 = 0.0
             for k in range(uint64(start[a]), uint64(start[a + 1])):
                 b = uint64(nbr[k])
-                if kind[b] != FLUID:
-                    continue
-                dx = x[b] - xa
-                dz = z[b] - za
-                r2 = dx * dx + dz * dz
-                if r2 >= r_max2:
+                dx, dz, r2 = offset(xa, za, b, P, r_max2)
+                if r2 < 0.0:
                     continue
                 wk = kernel(math.sqrt(r2), h_inv, C.alpha_d)
                 tb = C.mass / P.rho[b] * wk
@@ -1105,17 +1109,14 @@ def build_velocity_filter_listed(compile, compile_stage=None):
     def filter_apply_listed(lo, hi, stride, P, C, F, S, start, nbr):
         """For pair (a, b), b's residual weighted by a's fit at b into a's sums (columns 0, 1), a's by
         b's fit at a into b's; an unfiltered particle's fit (and residual) is zero."""
-        x = P.x
-        z = P.z
-        kind = P.kind
         h_inv = 1.0 / C.h
         r_max2 = 4.0 * C.h * C.h
         for a in range(lo, hi, stride):
-            if kind[a] != FLUID:
-                continue
-            xa = x[a]
-            za = z[a]
             ca0 = F.c0[a]
+            if P.kind[a] != FLUID:
+                continue
+            xa = P.x[a]
+            za = P.z[a]
             ca1 = F.c1[a]
             ca2 = F.c2[a]
             rua = F.ru[a]
@@ -1125,12 +1126,8 @@ def build_velocity_filter_listed(compile, compile_stage=None):
             sw = 0.0
             for k in range(uint64(start[a]), uint64(start[a + 1])):
                 b = uint64(nbr[k])
-                if kind[b] != FLUID:
-                    continue
-                dx = x[b] - xa
-                dz = z[b] - za
-                r2 = dx * dx + dz * dz
-                if r2 >= r_max2:
+                dx, dz, r2 = offset(xa, za, b, P, r_max2)
+                if r2 < 0.0:
                     continue
                 wk = kernel(math.sqrt(r2), h_inv, C.alpha_d)
                 dx *= h_inv
