@@ -205,6 +205,20 @@ def test_replay_defaults_to_the_linear_tier(tmp_path, capsys):
 
 
 # --- 3. SIGTERM and SIGINT on a real process ------------------------------------------------------
+@pytest.fixture(autouse=True)
+def _sigint_raises_keyboardinterrupt():
+    """SIGINT as an interactive Python has it, however the suite was started: a shell starts a background
+    job (nohup, &) with SIGINT ignored, which the run then rightly keeps ignoring."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def _sigint_default():
+    """In the child before exec: SIGINT back to its default, so that its Python raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _long_linear_run(tmp_path):
     scene = tmp_path / "far.toml"
     scene.write_text(FAR_PROBE.format(x=300.0).replace("duration = 2.0", "duration = 4000.0"))
@@ -212,7 +226,7 @@ def _long_linear_run(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     proc = subprocess.Popen([sys.executable, "-m", "wavegym.cli", "run", str(scene), "--model", "linear",
                              "--out", str(out), "--no-plot"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+                            text=True, env=env, preexec_fn=_sigint_default)
     return proc, out
 
 
