@@ -998,22 +998,23 @@ def build_velocity_filter_listed(compile, compile_stage=None):
     kernel = compile(K.wendland_w)
     fit_row = compile(filter_fit_row)
 
-    def fluid_pair(xa, za, b, P, r_max2):
-        """(dx, dz, r^2) from (xa, za) to particle b, r^2 = -1 where b is a wall or 2h or more away."""
+    def fluid_pair(xa, za, b, P, C):
+        """(dx / h, dz / h, W_ab) from (xa, za) to particle b; W = 0 where b is a wall or 2h or more away."""
         if P.kind[b] != FLUID:
-            return 0.0, 0.0, -1.0
+            return 0.0, 0.0, 0.0
         dx = P.x[b] - xa
         dz = P.z[b] - za
         r2 = dx * dx + dz * dz
-        return dx, dz, (r2 if r2 < r_max2 else -1.0)
+        if r2 >= 4.0 * C.h * C.h:
+            return 0.0, 0.0, 0.0
+        h_inv = 1.0 / C.h
+        return dx * h_inv, dz * h_inv, kernel(math.sqrt(r2), h_inv, C.alpha_d)
 
-    offset = compile(fluid_pair)
+    pair_of = compile(fluid_pair)
 
     def filter_fit_listed(lo, hi, stride, P, C, S, start, nbr):
         """For pair (a, b), b's velocity weighted V_b W_ab into a's sums at dx = (x_b - x_a) / h, a's
         weighted V_a W_ab into b's at -dx."""
-        h_inv = 1.0 / C.h
-        r_max2 = 4.0 * C.h * C.h
         for a in range(lo, hi, stride):
             if P.kind[a] != FLUID:
                 continue
@@ -1026,14 +1027,11 @@ def build_velocity_filter_listed(compile, compile_stage=None):
             u0 = u1 = u2 = w0 = w1 = w2 = 0.0
             for k in range(uint64(start[a]), uint64(start[a + 1])):
                 b = uint64(nbr[k])
-                dx, dz, r2 = offset(xa, za, b, P, r_max2)
-                if r2 < 0.0:
+                dx, dz, wk = pair_of(xa, za, b, P, C)
+                if wk == 0.0:
                     continue
-                wk = kernel(math.sqrt(r2), h_inv, C.alpha_d)
                 tb = C.mass / P.rho[b] * wk
                 ta = va * wk
-                dx *= h_inv
-                dz *= h_inv
                 xx = dx * dx
                 xz = dx * dz
                 zz = dz * dz
@@ -1109,8 +1107,6 @@ def build_velocity_filter_listed(compile, compile_stage=None):
     def filter_apply_listed(lo, hi, stride, P, C, F, S, start, nbr):
         """For pair (a, b), b's residual weighted by a's fit at b into a's sums (columns 0, 1), a's by
         b's fit at a into b's; an unfiltered particle's fit (and residual) is zero."""
-        h_inv = 1.0 / C.h
-        r_max2 = 4.0 * C.h * C.h
         for a in range(lo, hi, stride):
             ca0 = F.c0[a]
             if P.kind[a] != FLUID:
@@ -1126,12 +1122,9 @@ def build_velocity_filter_listed(compile, compile_stage=None):
             sw = 0.0
             for k in range(uint64(start[a]), uint64(start[a + 1])):
                 b = uint64(nbr[k])
-                dx, dz, r2 = offset(xa, za, b, P, r_max2)
-                if r2 < 0.0:
+                dx, dz, wk = pair_of(xa, za, b, P, C)
+                if wk == 0.0:
                     continue
-                wk = kernel(math.sqrt(r2), h_inv, C.alpha_d)
-                dx *= h_inv
-                dz *= h_inv
                 tb = C.mass / P.rho[b] * wk * (ca0 + ca1 * dx + ca2 * dz)
                 su += tb * F.ru[b]
                 sw += tb * F.rw[b]
