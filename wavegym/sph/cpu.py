@@ -22,6 +22,7 @@ in memory.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from typing import NamedTuple
 
 import numba as nb
@@ -29,6 +30,7 @@ import numpy as np
 from numba import prange
 
 from ..fingerprint import source_fingerprint
+from ..interrupts import signals_held
 from . import stages, stepping, team
 from .config import CPU_LIST_BELOW
 from .solver import FLOAT_STATE, Kernels, Solver
@@ -1032,6 +1034,18 @@ _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
 # --------------------------------------------------------------------------
 # the solver
 # --------------------------------------------------------------------------
+@contextmanager
+def _compiled_and_held(dispatcher, args):
+    """Compile ``dispatcher`` for ``args`` (or load it from the cache) where Ctrl-C may interrupt it,
+    then hold Ctrl-C and SIGTERM for the compiled call (:mod:`wavegym.interrupts`: a handler that
+    raises inside compiled code kills the process)."""
+    sig = tuple(nb.typeof(a) for a in args)
+    if sig not in dispatcher.overloads:
+        dispatcher.compile(sig)
+    with signals_held():
+        yield
+
+
 class CpuSolver(Solver):
     """The particle arrays in host memory, sorted and stepped by the kernels above."""
 
@@ -1150,9 +1164,13 @@ class CpuSolver(Solver):
         W = self.arrays()
         members = self._team_members(W)
         if members < 2:
-            return run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, NO_TEAM)
+            args = (W, L, T, t, t_target, steps, piston_x, max_steps, NO_TEAM)
+            with _compiled_and_held(run_steps, args):
+                return run_steps(*args)
         out = np.zeros(9)
-        run_steps_team(*W, L, T, t, t_target, steps, piston_x, max_steps, team.control(), out, members)
+        args = (*W, L, T, t, t_target, steps, piston_x, max_steps, team.control(), out, members)
+        with _compiled_and_held(run_steps_team, args):
+            run_steps_team(*args)
         return RunResult(int(out[0]), out[1], out[2], int(out[3]), out[4], out[5], out[6], int(out[7]), int(out[8]))
 
     def _team_members(self, W) -> int:
