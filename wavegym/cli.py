@@ -169,11 +169,16 @@ def _configure_run(p: argparse.ArgumentParser) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .plan import plan
     from .run import run_planned
-    from .scene import load_scene
+    from .scene import load_scene, scene_name_problem
 
-    from .run import preflight, terminate_as_interrupt
+    from .interrupts import terminate_as_interrupt
+    from .run import preflight
 
     scene = _scene_with_numerics(load_scene(args.scene), args.numerics)
+    if args.out is None:
+        problem = scene_name_problem(scene.name)
+        if problem:
+            raise SceneError(f"{scene.source}: [scene].name {problem}; or name the folder with --out")
     out = args.out if args.out is not None else Path("runs") / scene.name
     preflight(out, vtk_every=args.vtk_every, animation=args.animate)
     p = plan(scene, model=args.model, dp=args.dp, duration=args.duration, backend=args.backend, window=args.window)
@@ -259,13 +264,13 @@ REPLAY_MODEL = "linear"
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     """``wavegym replay``: every input is read and checked before the model is built."""
-    from .outputs import write_summary
     from .plan import plan
     from .replay import (compare_measured, default_scene_for, length_note, plot_replay, prepare_record,
                          read_measured, replay_scene)
-    from .run import preflight, run_planned, terminate_as_interrupt
+    from .interrupts import terminate_as_interrupt
+    from .run import preflight, run_planned
     from .scene import load_scene
-    from .theory import group_velocity
+    from .theory import G, group_velocity
 
     scene = load_scene(args.scene if args.scene is not None else default_scene_for(args.record))
     scene = _scene_with_numerics(scene, args.numerics)
@@ -284,34 +289,31 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         notes.append(f"measured columns not named like a probe are ignored: {measured.ignored}")
     print("record: " + "\n        ".join(notes), flush=True)
 
-    with terminate_as_interrupt():
-        result = run_planned(rs, p, args.out, plot=False, quiet=args.quiet, force=args.force)
-    code = report_run(result)
+    def summarise(t, v) -> dict:
+        """The replay's own summary fields: the record, arrival times, the measured comparison."""
+        extra = {"replay": {**record.to_dict(), "notes": notes}}
+        if p.period is not None:
+            cg = float(group_velocity(p.period, scene.depth))
+            extra["arrival_times"] = {q.name: {"front": q.x / cg, "first_possible": q.x / math.sqrt(G * scene.depth)}
+                                      for q in scene.probes}
+            extra["arrival_times_note"] = (f"front = x / cg at the record's period {p.period:.4g} s; "
+                                           "first_possible = x / sqrt(g h), the fastest linear wave")
+        if measured is not None:
+            extra["measured"] = {"file": str(measured.path), "ignored_columns": measured.ignored,
+                                 "comparison": compare_measured(t, v, scene.probes, measured, p.steady_windows)}
+        return extra
 
-    t, v = result.t, result.values
+    def draw(path, t, v, extra) -> None:
+        plot_replay(path, record, t, v, scene.probes, measured,
+                    title=f"{scene.name}: replay of {Path(record.source).name}, {p.tier} tier",
+                    comparison=extra.get("measured", {}).get("comparison"))
+
+    with terminate_as_interrupt():
+        result = run_planned(rs, p, args.out, plot=not args.no_plot, quiet=args.quiet, force=args.force,
+                             summarise=summarise, draw=draw)
+    code = report_run(result)
     summary = json.loads(result.summary_path.read_text(encoding="utf-8"))
-    summary["replay"] = {**record.to_dict(), "notes": notes}
-    if p.period is not None:
-        cg = float(group_velocity(p.period, scene.depth))
-        summary["arrival_times"] = {q.name: {"front": q.x / cg, "first_possible": q.x / math.sqrt(9.81 * scene.depth)}
-                                    for q in scene.probes}
-        summary["arrival_times_note"] = (f"front = x / cg at the record's period {p.period:.4g} s; first_possible = "
-                                         "x / sqrt(g h), the fastest linear wave")
-    if measured is not None:
-        summary["measured"] = {"file": str(measured.path), "ignored_columns": measured.ignored,
-                               "comparison": compare_measured(t, v, scene.probes, measured, p.steady_windows)}
-    if not args.no_plot and len(t) > 1:
-        plot_path = Path(args.out) / "probes.png"
-        try:
-            plot_replay(plot_path, record, t, v, scene.probes, measured, title=f"{scene.name}: replay of "
-                        f"{Path(record.source).name}, {p.tier} tier",
-                        comparison=summary.get("measured", {}).get("comparison"))
-            summary.setdefault("outputs", {})["plot"] = plot_path.name
-            print(f"plot:    {plot_path}")
-        except ImportError as e:
-            print(f"wavegym: note: no plot ({e}); pip install 'wavegym[plots]'", file=sys.stderr)
-    write_summary(result.summary_path, summary)
-    if measured is not None:
+    if measured is not None and "measured" in summary:
         for name, c in summary["measured"]["comparison"].items():
             if "amplitude_error_pct" in c:
                 print(f"measured {name}: amplitude error {c['amplitude_error_pct']:+.1f} %, phase "

@@ -25,6 +25,7 @@ import csv
 import io
 import json
 import math
+import os
 import platform
 import sys
 from pathlib import Path
@@ -32,6 +33,7 @@ from typing import Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
+from .files import temp_beside, unlink_quietly, write_text_atomic
 from .probes import ELEVATION, PRESSURE, Probe
 
 UNITS = {ELEVATION: "m", PRESSURE: "Pa"}
@@ -254,37 +256,17 @@ def write_summary(path, summary: Mapping) -> Path:
     return _write_json_atomic(Path(path), data)
 
 
-def _atomic_target(path: Path):
+def _atomic_target(path: Path, suffix: str = ".tmp"):
     """A temporary file of this writer's own beside ``path`` (fd, name)."""
-    import tempfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    return temp_beside(path, suffix)
 
 
 def _write_json_atomic(path: Path, data) -> Path:
     """JSON written to a temporary file, then renamed: a reader never sees half of it."""
-    import os
-
-    text = json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n"
-    fd, tmp = _atomic_target(path)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        _unlink(tmp)
-        raise
-    return path
+    return write_text_atomic(path, json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
 
 
-def _unlink(path) -> None:
-    import os
-
-    try:
-        os.unlink(path)
-    except OSError:
-        pass
+_unlink = unlink_quietly
 
 
 def steady_amplitudes(t, values, probes: Sequence[Probe], windows: Iterable, linear: Optional[Mapping] = None) -> dict:
@@ -373,8 +355,6 @@ def make_summary(scene, plan, *, t, values, wall_seconds: float, steps: int, par
 # --- plots ---------------------------------------------------------------------------
 def save_figure(fig, path, dpi: int) -> Path:
     """Lay out, write (creating the folder) and close a figure; returns the path."""
-    import os
-
     fig.tight_layout()
     path = Path(path)
     fd, tmp = _atomic_target(path)
@@ -500,8 +480,6 @@ class SnapshotSeries:
         return path
 
     def _write_index(self) -> None:
-        import os
-
         lines = ['<?xml version="1.0"?>',
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
         lines += [f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{name}"/>' for t, name in self.entries]
@@ -597,7 +575,14 @@ def animate(path, frames: AnimationFrames, depth: float, fps: int = 10, title: s
         return sc, label
 
     anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(str(path), writer=writer)
-    plt.close(fig)
+    fd, tmp = _atomic_target(path, suffix=path.suffix)
+    os.close(fd)
+    try:  # the file appears only when whole: an interrupted animation never replaces one
+        anim.save(tmp, writer=writer)
+        os.replace(tmp, path)
+    except BaseException:
+        _unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
     return path

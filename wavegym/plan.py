@@ -622,6 +622,19 @@ def resolution_rule(scene: Scene, dp: Optional[float], wave: Optional[Wave],
     return d
 
 
+def obstacle_clear_of_piston(scene: Scene, dp: float) -> None:
+    """A box in the SPH tank must leave at least a particle spacing of water in front of the piston at
+    its farthest travel; else :class:`SceneError` naming the box and the limit."""
+    ob = scene.obstacle
+    if ob is None:
+        return
+    gap = ob.x0 - scene.piston.stroke_limit
+    if gap < dp:
+        raise SceneError(f"{scene.source}: [obstacle].x0 = {ob.x0:g} m leaves {gap * 1e3:.3g} mm between the "
+                         f"piston at its stroke limit ({scene.piston.stroke_limit:g} m) and the box, less than "
+                         f"the particle spacing dp = {dp * 1e3:.3g} mm: move the box or choose a finer --dp")
+
+
 def travel_rule(scene: Scene, dp_used: float, explicit: bool, wave: Optional[Wave],
                 travel: Optional[float] = None) -> Decision:
     """What the planner expects SPH to keep of the wave's height by the farthest probe at ``dp_used``
@@ -1105,6 +1118,7 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
         reasons[i_tier] += f" (not the coupled tier: {far})"
 
     dp_used = take(resolution_rule(scene, dp, wave))
+    obstacle_clear_of_piston(scene, dp_used)
     take(travel_rule(scene, dp_used, dp is not None or scene.numerics.dp is not None, wave))
     domain, damping = take(domain_rule(scene, wave))
     cfg = sph_config(scene, dp_used, domain, damping)

@@ -228,14 +228,15 @@ class _RecordTable:
             line_of[i] = lineno
             if i and t[i] <= t[i - 1]:
                 raise SceneError(
-                    f"{self.where(lineno, tcol)}: time {t[i]!r} s is not after the previous sample's "
-                    f"{t[i - 1]!r} s (line {line_of[i - 1]}); time must be strictly increasing"
+                    f"{self.where(lineno, tcol)}: time {t[i]:.9g} s is not after the previous sample's "
+                    f"{t[i - 1]:.9g} s (line {line_of[i - 1]}); time must be strictly increasing"
                 )
+        if n == 0:
+            raise SceneError(f"{self.path}: no samples (the file holds no line of numbers); a record needs at "
+                             f"least {MIN_RECORD_SAMPLES}")
         if n < MIN_RECORD_SAMPLES:
-            last = int(line_of[-1]) if n else self.n_lines
-            raise SceneError(
-                f"{self.where(last, tcol)}: only {n} samples, a record needs at least {MIN_RECORD_SAMPLES}"
-            )
+            raise SceneError(f"{self.where(int(line_of[-1]), tcol)}: only {n} samples, a record needs at least "
+                             f"{MIN_RECORD_SAMPLES}")
         return t, x, line_of
 
 

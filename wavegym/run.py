@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-import signal
+import shutil
 import sys
 import tempfile
 import threading
@@ -19,68 +19,32 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
 from . import plan as planner
 from .errors import EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_OK, SceneError, SimulationDiverged
+from .interrupts import signal_name, signals_held
 from .outputs import (AnimationFrames, ProbeCSV, SnapshotSeries, animate, animation_problem, finite_rows,
                       make_summary, plot_probes, vtk_available, write_summary)
 from .scene import NoWaves
+from .theory import G
 
 COMPLETED, INTERRUPTED, DIVERGED = "completed", "interrupted", "diverged"
-#: files of a run's folder that a new run replaces or, when it does not write them, removes
-#: (so that a rerun never leaves the previous run's plot or snapshots beside its data)
+#: the files of a run's folder that a run writes, and replaces when it has gone at least as far
+#: as the run it finds there (an earlier run's plot or snapshots never stay beside new data)
 OWNED_FILES = ("probes.csv", "probes.json", "summary.json", "probes.png")
+#: the snapshots a run writes into its folder's ``vtk/`` (other files there are left alone)
+SNAPSHOT_FOLDER = "vtk"
 OWNED_SNAPSHOTS = ("particles_*.vtu", "particles_*.vtk", "particles.pvd")
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (``timeout``, Slurm, ``docker stop``) raised as an interrupt, so a run ends as on Ctrl-C."""
-
-    signal_name = "SIGTERM"
-
-
-@contextmanager
-def terminate_as_interrupt():
-    """While inside, SIGTERM raises :class:`Terminated`; the previous handler is restored after.
-    Only in the main thread (signal handlers live there); elsewhere nothing changes."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise Terminated()
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-@contextmanager
-def signals_deferred():
-    """SIGINT and SIGTERM held back while the outputs are written (so they are whole), then
-    delivered to the handlers that were in place.  Main thread only."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    pending: list[int] = []
-    wanted = (signal.SIGINT, signal.SIGTERM)
-    previous = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in wanted}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
-        for s in dict.fromkeys(pending):
-            signal.raise_signal(s)
+#: where a run writes while its folder holds an earlier run (see :func:`run_planned`)
+INCOMPLETE = "incomplete"
 
 
 def output_problem(out) -> Optional[str]:
-    """Why ``out`` cannot be a run's output folder (empty, a file, unwritable), or None.
+    """Why ``out`` cannot be a run's output folder (empty, a file, unwritable, a link where the run
+    writes its outputs), or None.
 
     Creates nothing: the folder is made once the model is built."""
     if out is None or str(out) == "":
@@ -95,6 +59,18 @@ def output_problem(out) -> Optional[str]:
         base = base.parent
     if not base.is_dir():
         return f"{out}: {base} is a file, so no folder can be made there"
+    if out.is_dir():
+        for name in (*OWNED_FILES, SNAPSHOT_FOLDER, INCOMPLETE):
+            if (out / name).is_symlink():
+                return (f"{out / name}: is a symbolic link; a run writes and replaces its outputs there and "
+                        "follows no link: remove the link or choose another --out")
+        for folder in (out / SNAPSHOT_FOLDER, out / INCOMPLETE, out / INCOMPLETE / SNAPSHOT_FOLDER):
+            if folder.is_dir():
+                for f in _owned_in(folder, OWNED_SNAPSHOTS if folder.name == SNAPSHOT_FOLDER else OWNED_FILES):
+                    if f.is_symlink():
+                        return f"{f}: is a symbolic link; a run replaces this file and follows no link"
+        if (out / INCOMPLETE).exists() and not (out / INCOMPLETE).is_dir():
+            return f"{out / INCOMPLETE}: exists and is not a folder (a run writes there while {out} holds an earlier run)"
     try:  # root passes every permission check: try it
         fd, tmp = tempfile.mkstemp(prefix=".wavegym-write-test.", dir=base)
         os.close(fd)
@@ -102,6 +78,61 @@ def output_problem(out) -> Optional[str]:
     except OSError as e:
         return f"{out}: cannot write in {base} ({e.strerror or e})"
     return None
+
+
+def _owned_in(folder: Path, patterns) -> list[Path]:
+    """The files of ``folder`` whose names a run owns (exact names or glob patterns)."""
+    out = []
+    for pattern in patterns:
+        out.extend(sorted(folder.glob(pattern)))
+    return out
+
+
+def holds_run(folder: Path) -> bool:
+    """Whether ``folder`` holds outputs of an earlier run."""
+    folder = Path(folder)
+    return (any((folder / name).exists() for name in OWNED_FILES)
+            or bool((folder / SNAPSHOT_FOLDER).is_dir() and _owned_in(folder / SNAPSHOT_FOLDER, OWNED_SNAPSHOTS)))
+
+
+def simulated_extent(folder: Path) -> float:
+    """How far (simulated s) the run in ``folder`` got: its summary's, else its probes.csv's last time,
+    else 0 (nothing readable)."""
+    import json
+
+    folder = Path(folder)
+    try:
+        v = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("simulated_time")
+        if isinstance(v, (int, float)) and math.isfinite(v):
+            return float(v)
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        with (folder / "probes.csv").open("rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - 4096))
+            last = f.read().decode("utf-8", "replace").strip().splitlines()[-1]
+        return max(float(last.split(",")[0]), 0.0)
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _move_owned(src: Path, dst: Path) -> None:
+    """Move a run's own files (and its snapshots) from folder ``src`` into folder ``dst``; other files stay."""
+    dst.mkdir(parents=True, exist_ok=True)
+    for f in _owned_in(src, OWNED_FILES):
+        os.replace(f, dst / f.name)
+    vtk = src / SNAPSHOT_FOLDER
+    if vtk.is_dir() and not vtk.is_symlink():
+        snaps = _owned_in(vtk, OWNED_SNAPSHOTS)
+        if snaps:
+            (dst / SNAPSHOT_FOLDER).mkdir(exist_ok=True)
+        for f in snaps:
+            os.replace(f, dst / SNAPSHOT_FOLDER / f.name)
+        try:
+            vtk.rmdir()  # only if nothing else is in it
+        except OSError:
+            pass
 
 
 def preflight(out, *, vtk_every=None, animation=None) -> None:
@@ -275,49 +306,82 @@ def linear_theory(scene, duration: float):
 
 
 def run_planned(scene, plan, out, *, vtk_every: Optional[float] = None, animation: Optional[Path] = None,
-                animate_every: float = 0.1, plot: bool = True, quiet: bool = False, force: bool = False) -> RunResult:
+                animate_every: float = 0.1, plot: bool = True, quiet: bool = False, force: bool = False,
+                draw: Optional[Callable] = None, summarise: Optional[Callable] = None) -> RunResult:
     """Run ``plan``'s model of ``scene`` to ``plan.duration`` and write probes.csv, summary.json
     (and probes.png, particle snapshots every ``vtk_every`` s, an ``animation``) to ``out``.
 
     Before anything is built: a plan the planner refused (memory, time; see
     :meth:`~wavegym.plan.Plan.check_feasible`) unless ``force``, an output folder
-    that cannot be written, a missing snapshot writer or an animation format
-    that cannot be written raise :class:`~wavegym.errors.SceneError`, as does a
-    model that cannot be built.  The folder is made once the model is built;
-    outputs of an earlier run there that this run does not write are removed.
-    Ctrl-C (and SIGTERM where :func:`terminate_as_interrupt` is in force) and
-    divergence end the run early with the status saying so.
+    that cannot be written (or holds a link where a run writes), a missing snapshot
+    writer or an animation format that cannot be written raise
+    :class:`~wavegym.errors.SceneError`, as does a model that cannot be built.
+
+    Nothing a user has is lost: where ``out`` holds an earlier run, this run writes into
+    ``out/incomplete`` and, when it ends, replaces the earlier run's files with its own if it
+    completed or got at least as far (simulated time); otherwise the earlier run stays and this
+    one's files stay in ``out/incomplete``.  Other files in ``out`` are never touched, and the
+    animation file is written only when it is whole.  Ctrl-C (and SIGTERM where
+    :func:`terminate_as_interrupt` is in force) and divergence end the run early with the status
+    saying so, in whichever phase (settle, run, plot) they come; summary.json is written last and
+    lists exactly the outputs that exist.
+
+    The model advances to stops on its sampling grid, so the numbers do not depend on how the
+    run is cut into chunks (wall-clock time, snapshots, progress).
+    ``summarise(t, values) -> dict``: more summary fields; ``draw(path, t, values, summary)``:
+    draws the plot instead of the default one.
     """
     plan.check_feasible(force)
     preflight(out, vtk_every=vtk_every, animation=animation)
-    return _Run(scene, plan, Path(out), vtk_every, animation, animate_every, plot, quiet).execute()
+    return _Run(scene, plan, Path(out), vtk_every, animation, animate_every, plot, quiet, draw,
+                summarise).execute()
+
+
+def on_grid(t: float, dt: float) -> float:
+    """The first sample time k dt at or after ``t`` (the model's own times: k * dt)."""
+    k = math.ceil(t / dt - 1e-6)
+    return k * dt
 
 
 class _Run:
-    def __init__(self, scene, plan, out: Path, vtk_every, animation, animate_every, plot, quiet):
+    def __init__(self, scene, plan, out: Path, vtk_every, animation, animate_every, plot, quiet, draw, summarise):
         self.scene, self.plan, self.out = scene, plan, out
         self.vtk_every, self.animation, self.animate_every = vtk_every, animation, animate_every
-        self.plot, self.quiet = plot, quiet
-        self.csv_path = out / "probes.csv"
-        self.summary_path = out / "summary.json"
+        self.plot, self.quiet, self.draw, self.summarise = plot, quiet, draw, summarise
         self.notes: list[str] = []
         self.signal: Optional[str] = None
+        self.interrupted_in: Optional[str] = None
+        self.work = out
 
-    def _clear_previous(self) -> None:
-        """Remove what an earlier run left here that this run owns (it writes its own)."""
-        for name in OWNED_FILES:
-            (self.out / name).unlink(missing_ok=True)
-        vtk = self.out / "vtk"
-        if vtk.is_dir():
-            for pattern in OWNED_SNAPSHOTS:
-                for f in vtk.glob(pattern):
-                    f.unlink(missing_ok=True)
+    def _prepare_folder(self) -> Optional[float]:
+        """Make the folder; where it holds an earlier run, write into ``incomplete/`` (cleared of an
+        earlier incomplete run's files).  Returns how far the earlier run got, or None."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        if not holds_run(self.out):
+            return None
+        self.work = self.out / INCOMPLETE
+        if self.work.is_dir():
+            _clear_owned(self.work)
+        self.work.mkdir(exist_ok=True)
+        return simulated_extent(self.out)
+
+    def _settle_outputs(self, status: str, simulated: float, earlier: Optional[float]) -> None:
+        """Put this run's files in place of the earlier run's where it has something to show."""
+        if self.work == self.out:
+            return
+        if status == COMPLETED or simulated >= earlier - 1e-9:
+            trash = Path(tempfile.mkdtemp(prefix=".wavegym-replaced.", dir=self.out))
+            _move_owned(self.out, trash)
+            _move_owned(self.work, self.out)
+            shutil.rmtree(trash, ignore_errors=True)  # only the earlier run's own files were moved there
             try:
-                vtk.rmdir()  # only if nothing else is in it
+                self.work.rmdir()
             except OSError:
                 pass
-        if self.animation is not None:
-            Path(self.animation).unlink(missing_ok=True)
+            self.work = self.out
+        else:
+            self.notes.append(f"{self.out} holds an earlier run that got further (t = {earlier:.4g} s): it is "
+                              f"kept, and this run's outputs are in {self.work}")
 
     def execute(self) -> RunResult:
         scene, plan = self.scene, self.plan
@@ -325,23 +389,25 @@ class _Run:
             model = planner.build_model(plan, scene)
         except ValueError as e:  # e.g. a backend this build of the solver does not have
             raise SceneError(f"cannot build the {plan.tier} model: {e}") from e
-        self.out.mkdir(parents=True, exist_ok=True)
-        self._clear_previous()
+        earlier = self._prepare_folder()
+        progress = Progress(plan.duration, model.n_particles, enabled=not self.quiet)
+        if earlier is not None:
+            progress.note(f"{self.out} holds an earlier run: this one writes to {self.work} and replaces it "
+                          "once it has got as far")
         has_particles = hasattr(model, "particles")
         if (self.vtk_every or self.animation) and not has_particles:
             self.notes.append(f"the {plan.tier} tier has no particles; --vtk-every/--animate are ignored")
         frames = AnimationFrames() if self.animation and has_particles else None
-        vtk_dir = self.out / "vtk"
-        series = SnapshotSeries(vtk_dir)
+        series = SnapshotSeries(self.work / SNAPSHOT_FOLDER)
+        dt_out = float(getattr(model, "output_dt", scene.output.dt))
 
-        progress = Progress(plan.duration, model.n_particles, enabled=not self.quiet)
         wall0 = time.perf_counter()
         self._cpu0 = time.process_time()
         status, diverged, diverged_at = "running", None, None
         cfg = getattr(model, "config", None)
-        csv = ProbeCSV(self.csv_path, scene.probes, depth=scene.depth,
+        csv = ProbeCSV(self.work / "probes.csv", scene.probes, depth=scene.depth,
                        rho=cfg.rho0 if cfg is not None else getattr(model, "rho", 1000.0),
-                       g=cfg.gravity if cfg is not None else getattr(model, "g", 9.81),
+                       g=cfg.gravity if cfg is not None else getattr(model, "g", G),
                        motion=getattr(model, "motion", None))
         written = 0
         self._write_summary(model, [], [], 0.0, status, None, None)
@@ -355,28 +421,32 @@ class _Run:
                 written = good
 
         def events_due(t: float) -> None:
-            if self.vtk_every and has_particles and t >= len(series) * self.vtk_every - 1e-9:
+            if self.vtk_every and has_particles and t >= on_grid(len(series) * self.vtk_every, dt_out) - 1e-9:
                 series.add(t, model.particles())
-            if frames is not None and t >= len(frames) * self.animate_every - 1e-9:
+            if frames is not None and t >= on_grid(len(frames) * self.animate_every, dt_out) - 1e-9:
                 frames.add(t, model.particles())
 
         def next_stop(t: float, chunk: float) -> float:
-            stops = [plan.duration, t + chunk]
+            # every stop on the sampling grid: where the run is cut changes no number
+            stops = [on_grid(t + chunk, dt_out)]
             if self.vtk_every and has_particles:
-                stops.append(len(series) * self.vtk_every)
+                stops.append(on_grid(len(series) * self.vtk_every, dt_out))
             if frames is not None:
-                stops.append(len(frames) * self.animate_every)
-            return min(s for s in stops if s > t + 1e-9)
+                stops.append(on_grid(len(frames) * self.animate_every, dt_out))
+            return min(plan.duration, min(s for s in stops if s > t + 1e-9))
 
         try:
             try:
                 if getattr(model, "settled", True) is False and hasattr(model, "settle"):
-                    progress.note(f"settling still water for {plan.settle_time:g} s "
-                                  "(a settled state is cached for the next run) ...")
+                    if getattr(model, "settled_state_cached", lambda: False)():
+                        progress.note("settled still water from the cache")
+                    else:
+                        progress.note(f"settling still water for {plan.settle_time:g} s "
+                                      "(a settled state is cached for the next run) ...")
                     with progress.settling(model, plan.settle_time):
                         model.settle()
                 events_due(model.time)
-                chunk = max(scene.output.dt, min(0.1, plan.duration))
+                chunk = max(dt_out, min(0.1, plan.duration))
                 first = True
                 while model.time < plan.duration - 1e-9:
                     t_chunk, wall_chunk = model.time, time.perf_counter()
@@ -387,20 +457,20 @@ class _Run:
                         progress.restart(model.time, model.steps)
                         first = False
                     progress.update(model.time, model.steps)
-                    # aim at about a second of wall time per chunk: a live progress line, little overhead
+                    # about a second of wall time per chunk (a live progress line, little overhead); the
+                    # stops stay on the sampling grid, so this sizing changes no number
                     spent = time.perf_counter() - wall_chunk
                     advanced = model.time - t_chunk
                     if advanced > 0:
-                        chunk = min(max(scene.output.dt, advanced * 1.0 / max(spent, 1e-3)), 4 * chunk,
-                                    plan.duration)
+                        chunk = min(max(dt_out, advanced * 1.0 / max(spent, 1e-3)), 4 * chunk, plan.duration)
                 status = COMPLETED
             except KeyboardInterrupt as e:
-                status = INTERRUPTED
-                self.signal = getattr(e, "signal_name", "SIGINT")
+                status, self.signal = INTERRUPTED, signal_name(e)
+                self.interrupted_in = "settle" if model.time < 0 or not getattr(model, "settled", True) else "run"
             except SimulationDiverged as e:
                 status, diverged, diverged_at = DIVERGED, e.reason, {"step": e.step, "time": e.time}
             # the records are written whole: a second Ctrl-C or SIGTERM waits until they are
-            with signals_deferred():
+            with signals_held():
                 try:
                     flush_samples()
                 finally:
@@ -414,54 +484,84 @@ class _Run:
                 self._write_summary(model, t, v, wall, status, diverged, diverged_at, n_vtk=len(series))
         finally:
             csv.close()
-        result = RunResult(status=status, t=t, values=v, steps=model.steps, particles=model.n_particles,
-                           wall_seconds=wall, csv_path=self.csv_path, summary_path=self.summary_path,
-                           vtk_dir=vtk_dir if len(series) else None, n_vtk=len(series), diverged=diverged,
-                           diverged_at=diverged_at, notes=self.notes, signal=self.signal)
-        if self.plot and len(t) > 1:
-            try:
-                result.plot_path = self._plot(t, v)
-            except ImportError as e:
-                self.notes.append(f"no plot ({e}); pip install 'wavegym[plots]'")
-        if frames is not None and len(frames) > 1:
-            try:
-                result.animation = animate(self.animation, frames, scene.depth, title=scene.name)
-            except ValueError as e:
-                self.notes.append(f"no animation: {e}")
-        if result.plot_path is not None or result.animation is not None:
-            with signals_deferred():
-                self._write_summary(model, t, v, wall, status, diverged, diverged_at, n_vtk=len(series),
-                                    plot=result.plot_path, animation=result.animation)
-        return result
+        extra = {}
+        plot_path = animation = None
+        try:  # what is drawn after the last sample: a signal here ends the drawing, not the record
+            if self.summarise is not None:
+                extra = dict(self.summarise(t, v))
+            if self.plot and len(t) > 1:
+                try:
+                    plot_path = self._plot(t, v, extra)
+                except ImportError as e:
+                    self.notes.append(f"no plot ({e}); pip install 'wavegym[plots]'")
+            if frames is not None and len(frames) > 1:
+                try:
+                    animation = animate(self.animation, frames, scene.depth, title=scene.name)
+                except ValueError as e:
+                    self.notes.append(f"no animation: {e}")
+        except KeyboardInterrupt as e:
+            if status != INTERRUPTED:
+                status, self.signal, self.interrupted_in = INTERRUPTED, signal_name(e), "plot"
+        with signals_held():
+            self._write_summary(model, t, v, wall, status, diverged, diverged_at, n_vtk=len(series),
+                                plot=plot_path, animation=animation, extra=extra)
+            self._settle_outputs(status, float(t[-1]) if len(t) else 0.0, earlier)
+        where = self.work
+        return RunResult(status=status, t=t, values=v, steps=model.steps, particles=model.n_particles,
+                         wall_seconds=wall, csv_path=where / "probes.csv", summary_path=where / "summary.json",
+                         plot_path=where / plot_path.name if plot_path is not None else None,
+                         vtk_dir=where / SNAPSHOT_FOLDER if len(series) else None, n_vtk=len(series),
+                         animation=animation, diverged=diverged, diverged_at=diverged_at, notes=self.notes,
+                         signal=self.signal)
 
     def _write_summary(self, model, t, v, wall, status, diverged, diverged_at, n_vtk: int = 0,
-                       plot: Optional[Path] = None, animation: Optional[Path] = None) -> None:
-        """summary.json: "running" while the run goes, then how it ended, with the outputs written so far."""
-        extra = {"status": status, "diverged_at": diverged_at, "outputs": {
-            "probes_csv": self.csv_path.name, "probes_columns": self.csv_path.with_suffix(".json").name,
+                       plot: Optional[Path] = None, animation: Optional[Path] = None,
+                       extra: Optional[dict] = None) -> None:
+        """summary.json: "running" while the run goes, then how it ended, with the outputs that exist."""
+        fields = {"status": status, "diverged_at": diverged_at, "outputs": {
+            "probes_csv": "probes.csv", "probes_columns": "probes.json",
             "plot": plot.name if plot is not None else None,
-            "vtk_series": "vtk/particles.pvd" if n_vtk else None, "vtk_snapshots": n_vtk,
+            "vtk_series": f"{SNAPSHOT_FOLDER}/particles.pvd" if n_vtk else None, "vtk_snapshots": n_vtk,
             "animation": str(animation) if animation is not None else None}}
         if status == INTERRUPTED:
-            extra["interrupted"] = {"signal": self.signal, "simulated_time": float(t[-1]) if len(t) else 0.0}
+            fields["interrupted"] = {"signal": self.signal, "phase": self.interrupted_in,
+                                     "simulated_time": float(t[-1]) if len(t) else 0.0}
         if hasattr(model, "config"):
-            extra["particles_actual"] = model.n_particles
-        extra["probe_models"] = self.plan.probe_models
+            fields["particles_actual"] = model.n_particles
+        fields["probe_models"] = self.plan.probe_models
         if self.plan.window is not None:
-            extra["window"] = {**self.plan.window.to_dict(), "sph_start": getattr(model, "sph_start", None)}
+            fields["window"] = {**self.plan.window.to_dict(), "sph_start": getattr(model, "sph_start", None)}
+        fields.update(extra or {})
         summary = make_summary(self.scene, self.plan, t=t, values=v, wall_seconds=wall, steps=model.steps,
                                particles=model.n_particles, stopped_early=status != COMPLETED,
-                               diverged=diverged, model=self.plan.tier, extra=extra,
+                               diverged=diverged, model=self.plan.tier, extra=fields,
                                cpu_seconds=time.process_time() - self._cpu0)
-        write_summary(self.summary_path, summary)
+        write_summary(self.work / "summary.json", summary)
 
-    def _plot(self, t, v) -> Path:
+    def _plot(self, t, v, extra) -> Path:
+        path = self.work / "probes.png"
+        if self.draw is not None:
+            self.draw(path, t, v, extra)
+            return path
         theory = None
         if self.plan.tier != "linear" and not isinstance(self.scene.waves, NoWaves):
             theory = linear_theory(self.scene, float(t[-1]))
-        path = self.out / "probes.png"
         plot_probes(path, t, v, self.scene.probes, theory=theory,
                     title=f"{self.scene.name}: {self.plan.tier} tier"
                           + (f", dp = {self.plan.dp * 1e3:.3g} mm" if self.plan.dp else ""),
                     windows=self.plan.steady_windows, label=self.plan.tier)
         return path
+
+
+def _clear_owned(folder: Path) -> None:
+    """Remove a run's own files (and snapshots) from ``folder``; nothing else."""
+    for f in _owned_in(folder, OWNED_FILES):
+        f.unlink(missing_ok=True)
+    vtk = folder / SNAPSHOT_FOLDER
+    if vtk.is_dir() and not vtk.is_symlink():
+        for f in _owned_in(vtk, OWNED_SNAPSHOTS):
+            f.unlink(missing_ok=True)
+        try:
+            vtk.rmdir()
+        except OSError:
+            pass

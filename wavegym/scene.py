@@ -22,6 +22,7 @@ import difflib
 import importlib.resources
 import math
 import os
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -438,6 +439,26 @@ _WAVE_KEYS = {
 }
 
 
+#: a scene's name names its default output folder (runs/<name>): one path component
+_NAME_CHARS = re.compile(r"[A-Za-z0-9_.-]+")
+
+
+def scene_name_problem(name: str) -> Optional[str]:
+    """Why ``name`` cannot be a scene's name (it must be one plain folder name), or None."""
+    if not name.strip():
+        return "must not be empty"
+    if not _NAME_CHARS.fullmatch(name) or name.startswith("."):
+        return (f"{name!r} must be letters, digits, '_', '-' and '.' (not first): it names the run's "
+                "folder runs/<name>")
+    return None
+
+
+def path_safe_name(text: str) -> str:
+    """``text`` made a valid scene name (a file's stem): other characters become '_'."""
+    name = re.sub(r"[^A-Za-z0-9_.-]", "_", text).lstrip(".")
+    return name or "scene"
+
+
 def parse_scene(text: str, source: str = "<string>", base_dir: Optional[Path] = None,
                 default_name: str = "scene") -> Scene:
     """Parse and validate scene TOML ``text``; ``source`` names it in errors,
@@ -457,9 +478,13 @@ def parse_scene(text: str, source: str = "<string>", base_dir: Optional[Path] = 
             raise SceneError(f"{source}: [{required}] is required")
 
     meta = _Table(source, "[scene]", doc.get("scene", {}), ("name", "description"))
-    name = meta.string("name", default_name)
-    if not name.strip():
-        meta.fail("name", "must not be empty")
+    if meta.has("name"):
+        name = meta.string("name")
+        problem = scene_name_problem(name)
+        if problem:
+            meta.fail("name", problem)
+    else:
+        name = path_safe_name(default_name)
     description = meta.string("description", "")
     meta.done()
 
@@ -468,7 +493,8 @@ def parse_scene(text: str, source: str = "<string>", base_dir: Optional[Path] = 
                                     ("stroke_limit", "velocity_limit", "acceleration_limit")))
     obstacle = None
     if "obstacle" in doc:
-        obstacle = _read_obstacle(_Table(source, "[obstacle]", doc["obstacle"], ("x0", "length", "height")), tank)
+        obstacle = _read_obstacle(_Table(source, "[obstacle]", doc["obstacle"], ("x0", "length", "height")), tank,
+                                  piston)
     probes = _read_probes(source, doc["probes"], tank, obstacle)
     waves = _read_waves(_Table(source, "[waves]", doc["waves"]), piston, base_dir)
     output = _read_output(_Table(source, "[output]", doc.get("output", {}), ("dt", "steady_cycles", "duration")))
@@ -498,10 +524,13 @@ def _read_piston(t: _Table) -> Piston:
     return piston
 
 
-def _read_obstacle(t: _Table, tank: Tank) -> Obstacle:
+def _read_obstacle(t: _Table, tank: Tank, piston: Piston) -> Obstacle:
     x0 = t.number("x0", gt=0)
     length = t.number("length", gt=0)
     height = t.number("height", gt=0)
+    if x0 <= piston.stroke_limit:
+        t.fail("x0", f"puts the box's front at {x0:g} m, within the piston's travel (up to the stroke limit "
+                     f"{piston.stroke_limit:g} m from rest): it must stand beyond it")
     if x0 + length >= tank.length:
         t.fail("length", f"puts the box's end x0 + length = {x0 + length:g} m outside the "
                          f"{tank.length:g} m tank")
@@ -627,6 +656,15 @@ def read_numerics(source: str, data: Any, tank: Tank) -> Numerics:
         problem = schema.dp_problem(dp, tank.depth)
         if problem is not None:
             t.fail("dp", problem)
+    def value(name):
+        return values[name] if values[name] is not None else schema.BY_NAME[name].default
+
+    settle_coefh, coefh = value("settle_coefh"), value("coefh")
+    if settle_coefh and not 0.5 <= settle_coefh <= coefh:
+        t.fail("settle_coefh", f"must be 0 (the run's coefh) or within [0.5, coefh = {coefh:g}], got {settle_coefh:g}")
+    if values["settle_coefsound"] is not None and values["settle_coefsound"] > value("coefsound"):
+        t.fail("settle_coefsound", f"must be at most coefsound = {value('coefsound'):g} (the settle's sound speed "
+                                   f"is at most the run's), got {values['settle_coefsound']:g}")
     if damping_length is not None:
         # the planner places the zone behind the last probe; only its length is pinned here
         if damping_length >= tank.length:

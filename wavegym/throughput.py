@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Optional
 
 from .cachedir import cache_dir
+from .files import write_text_atomic
 
 KEY = "particle_steps_per_s"
 #: the smoothing length (coefh) of the benchmark's tanks: its figure is per particle-step at this
@@ -47,20 +46,8 @@ def record(backend: str, particle_steps_per_s: float, threads: int, where: Optio
         if not isinstance(data.get("backends"), dict):
             data["backends"] = {}
         data["backends"][backend] = entry
-    f.parent.mkdir(parents=True, exist_ok=True)
     # a temporary file of this writer's own (threads of one process too), then a rename
-    fd, tmp = tempfile.mkstemp(prefix=f".{f.name}.", suffix=".tmp", dir=f.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as out:
-            out.write(json.dumps(data))
-        os.replace(tmp, f)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    return f
+    return write_text_atomic(f, json.dumps(data))
 
 
 def read(backend: str, where: Optional[Path] = None) -> Optional[float]:

@@ -11,7 +11,6 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Optional
@@ -20,6 +19,7 @@ import numpy as np
 
 from ..cachedir import cache_dir as user_cache_dir
 from ..errors import SimulationDiverged
+from ..files import temp_beside
 from ..fingerprint import source_fingerprint
 from ..models.base import Motion, WaveModel
 from ..motion import StillPiston
@@ -286,9 +286,18 @@ class SPHTank(WaveModel):
         rest = np.zeros(self.n_particles)
         self.solver.write({"u": rest, "w": rest})
         self._settled_state = self._snapshot()
+        # go on from the state exactly as a later run loads it from the cache (sorted afresh, no
+        # neighbour list kept): a run that settled and one that loaded the state give the same bits
+        self._restore(self._settled_state)
         self.settled = True
         if path is not None:
             self._save_state(path, self._settled_state)
+
+    def settled_state_cached(self) -> bool:
+        """Whether :meth:`settle` will take its state from the cache (no steps)."""
+        if self.settled or self.cache_dir is None:
+            return False
+        return self._load_state(self.cache_dir / "settled" / f"{self.settle_key()}.npz") is not None
 
     def _set_sound_speed(self, c0: float) -> None:
         """Step with the sound speed c0 from now on (a settle's cheaper phases): B = rho0 c0^2 /
@@ -328,7 +337,7 @@ class SPHTank(WaveModel):
         tmp = None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp.npz", dir=path.parent)
+            fd, tmp = temp_beside(path, suffix=".tmp.npz")
             with os.fdopen(fd, "wb") as f:
                 np.savez(f, key=np.array(self.settle_key()), **state)
             os.replace(tmp, path)

@@ -12,11 +12,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Iterable, Optional
 
+from ..files import write_text_atomic
 from ..fingerprint import source_fingerprint
 
 #: bump when the layout of a cached result, or how the runner derives it from a run, changes
@@ -103,18 +102,7 @@ class CaseCache:
         data = {"format": CACHE_FORMAT, "key": key, "params": params, "result": result}
         text = json.dumps(_finite_json(data), indent=1, sort_keys=True, allow_nan=False) + "\n"
         # a temporary file of this writer's own (threads of one process too), then a rename
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=self.folder)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-            os.replace(tmp, p)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
-        return p
+        return write_text_atomic(p, text)
 
     def entries(self) -> list[dict]:
         """Every readable entry (for reports); stale ones included - check ``code_version``."""
