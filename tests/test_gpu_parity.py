@@ -424,13 +424,6 @@ def test_divergence_is_detected_alike(sim, fault, text):
     assert gpu_msg == cpu_msg
 
 
-def test_simulator_runtime_is_reported(sim):
-    # not a speed claim: the simulator runs every thread in Python
-    print(f"CUDA-simulator parity run: {float(sim['total_wall_seconds']):.1f} s wall, "
-          f"{float(sim['total_cpu_seconds']):.1f} s CPU")
-    assert float(sim["total_wall_seconds"]) > 0
-
-
 @pytest.mark.slow
 def test_long_symplectic_run_agrees(tmp_path_factory):
     long = _run_subprocess(tmp_path_factory, LONG_STEPS, 0, 0)

@@ -339,7 +339,7 @@ def test_bad_queries_are_refused():
         LinearKinematics(0.4, window_stations(0.2, 1.0, 0.1), 6, 0.02)
 
 
-def test_update_cost_for_a_relaxation_zone():
+def test_a_relaxation_zone_keeps_a_filter_per_station_and_level_and_answers_2000_queries():
     # a one-wavelength zone at L/16, 10 levels, 0.02 s filters 24 m from the piston
     T, h = 1.15, 0.4
     L = theory.wavelength(T, h)
@@ -354,3 +354,10 @@ def test_update_cost_for_a_relaxation_zone():
     # 17 stations x 21 levels of filters (the cost: benchmarks/kinematics_accuracy.py cost, ~1 ms each)
     assert kin.filter_info["nodes"] == 17 * 21
     assert u.shape == w.shape == (2000,) and np.all(np.isfinite(u)) and np.all(np.isfinite(w))
+    # the velocities of the steady Biesel wave: no point beyond the linear theory's largest, at the crest
+    a = 0.02 * float(theory.biesel_piston(T, h))  # H/2 = (H/S) A
+    k, omega = theory.wavenumber(T, h), 2 * np.pi / T
+    u_max = omega * a * np.cosh(k * pts[:, 1]) / np.sinh(k * h)
+    w_max = omega * a * np.sinh(k * pts[:, 1]) / np.sinh(k * h)
+    assert np.all(np.abs(u) <= 1.03 * u_max + 1e-4) and np.all(np.abs(w) <= 1.03 * w_max + 1e-4)
+    assert np.abs(u).max() > 0.5 * u_max.max()  # and a wave is there

@@ -117,7 +117,8 @@ def test_making_the_env_builds_no_model():
     assert base._model is None  # spaces and the plan only: a vector env's parent runs no kernel
     assert base.observation_space.shape == (37,) and base.tier == "sph"
     base.reset(seed=0)
-    assert base._model is not None and base.model.n_particles == base.plan.particles or base.model.n_particles > 0
+    assert base._model is not None
+    assert base.model.n_particles == pytest.approx(base.plan.particles, rel=0.02)  # the planner's count
 
 
 # --- 2. the planner refuses what cannot fit ---------------------------------------------------
@@ -335,19 +336,22 @@ def test_interrupted_while_running_in_process(tmp_path, capsys, monkeypatch):
     assert code == 143 and "interrupted at t = " in err
     s = json.loads((out / "summary.json").read_text())
     _, t, _ = read_probes_csv(out / "probes.csv")
-    assert s["status"] == "interrupted" and s["interrupted"] == {"signal": "SIGTERM", "simulated_time": t[-1]}
+    assert s["status"] == "interrupted" and s["interrupted"] == {"signal": "SIGTERM", "phase": "run",
+                                                                         "simulated_time": t[-1]}
     assert s["outputs"]["plot"] == "probes.png" and (out / "probes.png").is_file()
 
 
 # --- 4. check_env as shipped -----------------------------------------------------------------------
-def test_the_default_env_passes_gymnasiums_check_env():
+def test_a_linear_env_passes_gymnasiums_check_env_and_times_only_on_request():
     from gymnasium.utils.env_checker import check_env
 
     env = gym.make("WaveTank-v0", scene="tiny", model="linear", episode_seconds=2.0)
     assert "wall_time" not in env.reset(seed=0)[1]
     check_env(env.unwrapped, skip_render_check=True)
     timed = gym.make("WaveTank-v0", scene="tiny", model="linear", timing_info=True)
-    assert timed.reset(seed=0)[1]["wall_time"] >= 0.0
+    t0 = time.perf_counter()
+    wall = timed.reset(seed=0)[1]["wall_time"]
+    assert 0.0 < wall <= time.perf_counter() - t0  # the reset's own time, inside the call's
 
 
 # --- 5. one-line errors before anything runs ----------------------------------------------------------
