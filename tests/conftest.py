@@ -1,6 +1,11 @@
 """Hermetic test runs: every cache and configuration folder points into one temporary
-directory for the whole session, so nothing in the user's home is read or written
-and a run's speed never depends on what an earlier run left behind."""
+directory for the whole session, so nothing in the user's home is read or written and no
+number a test checks depends on what an earlier run left behind.
+
+Not isolated: Numba's compiled kernels (``cache=True``), which live in the package's
+``__pycache__`` folders.  They are keyed by the source files and the machine, so they
+change how long a run takes to start, never what it computes; a fresh clone compiles
+everything once (most of the default run's first minutes)."""
 from __future__ import annotations
 
 import os

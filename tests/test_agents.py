@@ -386,3 +386,25 @@ def test_evaluate_numerics_reach_the_sph_scene_and_bad_ones_fail_in_one_line(cap
     with pytest.raises(SystemExit):
         evaluate.main(["--config", str(RESIDUAL_CONFIG), "--controllers", "inverse_biesel", "--numerics", "alpha=0.1"])
     assert "SPH tier only" in capsys.readouterr().err
+
+
+def test_sac_from_the_shipped_config_builds_learns_and_checkpoints(tmp_path):
+    """SAC (configs/agents/sac_linear.toml) on the linear tier: 480 transitions, gradient steps from
+    the 240th; the replay buffer holds every transition and is saved with the checkpoint."""
+    from stable_baselines3 import SAC
+
+    cfg = load_config("sac_linear")
+    cfg["run"].update(total_steps=480, n_envs=1, checkpoint_every=240, eval_every=10_000, eval_targets=[],
+                      out_dir=str(tmp_path / "run"), seed=0)
+    cfg["algo"].update(learning_starts=240, batch_size=64, buffer_size=1000)
+    env = make_env(cfg, seed=0)
+    model, out = train(cfg, progress=False)
+    assert isinstance(model, SAC) and model.num_timesteps == 480
+    assert model.replay_buffer.size() == 480
+    # the entropy coefficient starts at 0.1 ("auto_0.1"); 240 gradient steps at lr 1e-3 move it
+    assert abs(float(model.log_ent_coef.exp()) - 0.1) > 0.005
+    assert (out / "checkpoints" / "sac_480_steps.zip").exists()
+    assert list((out / "checkpoints").glob("*replay_buffer*480*"))
+    obs, _ = env.reset(seed=3)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)

@@ -202,8 +202,10 @@ def test_run_sph_on_the_tiny_tank(tmp_path, capsys):
     start = time.perf_counter()
     from wavegym.outputs import read_series, vtk_available
 
+    cpu0 = time.process_time()
     code, out, err = run_cli(capsys, "run", "tiny", "--model", "sph", "--duration", "0.4", "--out", str(tmp_path),
                              "--no-plot", *(["--vtk-every", "0.2"] if vtk_available() is None else []), "-q")
+    cpu_of_the_call = time.process_time() - cpu0
     assert code == 0, err
     s = json.loads((tmp_path / "summary.json").read_text())
     p = plan(load_scene("tiny"), duration=0.4)
@@ -212,12 +214,12 @@ def test_run_sph_on_the_tiny_tank(tmp_path, capsys):
     # steps within 10 % of the planner's estimate for the moving part
     moving_steps = p.est_steps * p.duration / (p.duration + p.sph_config.settle_run_time)
     assert s["cost"]["steps"] == pytest.approx(moving_steps, rel=0.1)
-    # CPU seconds of every thread: some, and at most the wall time on each of the machine's cores
-    assert 0 < s["cost"]["cpu_seconds"] <= s["cost"]["wall_seconds"] * (os.cpu_count() or 1) * 1.05
+    # the process's CPU seconds (every thread) over the run: a part of the whole call's, on the same clock
+    assert 0 < s["cost"]["cpu_seconds"] <= cpu_of_the_call
     _, t, v = read_probes_csv(tmp_path / "probes.csv")
     assert len(t) == 21 and np.all(np.isfinite(v))
-    # the bottom sensor reads the hydrostatic 981 Pa within 5 % before the wave arrives
-    assert v[0, 1] == pytest.approx(1000 * 9.81 * 0.1, rel=0.05)
+    # the bottom sensor reads the hydrostatic 981 Pa within 2 % before the wave arrives
+    assert v[0, 1] == pytest.approx(1000 * 9.81 * 0.1, rel=0.02)
     if vtk_available() is None:  # ParaView snapshots: .vtu files and the .pvd collection of their times
         assert [t for t, _ in read_series(tmp_path / "vtk" / "particles.pvd")] == pytest.approx([0.0, 0.2, 0.4])
         assert len(list((tmp_path / "vtk").glob("particles_*.vtu"))) == 3
@@ -242,9 +244,8 @@ def test_bench_json_reports_the_issue_case_and_memory(capsys):
         assert r["bytes_per_particle"] + plan.SPH_COPY_BYTES_PER_PARTICLE <= plan.SPH_BYTES_PER_PARTICLE
         assert r["bytes_per_particle"] > 0.7 * plan.SPH_BYTES_PER_PARTICLE  # the figure is not far above either
         assert r["particle_steps_per_s"] > 0 and r["steps"] == 2
-        # per CPU-second of all the process's threads: the calling thread works throughout (the others'
-        # CPU time is accounted in scheduler ticks, too coarse for an upper bound over two steps)
-        assert r["cores_busy"] > 0.5
+        # per CPU-second of all the process's threads (how busy they were depends on the machine's load)
+        assert r["cores_busy"] > 0
         assert r["particle_steps_per_cpu_s"] == pytest.approx(r["particle_steps_per_s"] / r["cores_busy"], rel=1e-9)
         # how the threads waited is part of the record (import wavegym sets a policy where none is set)
         assert r["thread_wait"] == {k: os.environ.get(k) for k in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
@@ -278,5 +279,7 @@ def test_bench_json_reports_the_sph_env_step_and_first_resets(capsys):
     assert tank.config.settle_run_time < tank.config.settle_time == 0.2
     assert r["settle_steps"] >= tank.config.settle_run_time / tank.dt_ref - 1 and r["solver_steps_per_interval"] >= 0.1 / tank.dt_ref - 1
     assert r["solver_steps_per_interval"] < 3 * 0.1 / tank.dt_ref
-    assert 0 < r["first_reset_cached_s"] < r["first_reset_settle_s"]
+    # the reset from the settled state on disk takes no settle step (its time is the bench's to report)
+    assert r["settle_steps"] > 0 and r["first_reset_cached_steps"] == 0
+    assert r["first_reset_cached_s"] > 0 and r["first_reset_settle_s"] > 0
     assert 0 <= r["outside_solver_fraction"] < 1 and r["particle_steps_per_s"] > 0

@@ -289,11 +289,19 @@ def test_render_rgb_array_linear():
     env.close()
 
 
-def test_render_human_runs_headless():
+def test_render_human_runs_headless_and_shows_the_latest_frame():
     env = make(render_mode="human")
     env.reset(seed=0)
     env.step(np.float32([0.2]))
     assert env.render() is None
+    shown = np.asarray(env.unwrapped._human[1].get_array())
+    assert shown.shape == (360, 640, 3) and shown.std() > 10  # the tank and the series, not a blank canvas
+    for _ in range(3):
+        env.step(np.float32([0.8]))
+    env.render()
+    assert np.abs(np.asarray(env.unwrapped._human[1].get_array()).astype(int) - shown.astype(int)).max() > 0
+    env.close()
+    assert env.unwrapped._human is None
     env.close()
 
 
@@ -376,3 +384,20 @@ def test_sph_divergence_truncates_with_the_reason(sph_env):
         env.unwrapped.step(np.float32([0.0]))
     env.reset(seed=0)  # the settled state comes back; the episode runs again
     assert "diverged" not in env.step(np.float32([0.0]))[4]
+
+
+def test_the_zero_argument_env_is_the_default_scene_on_sph():
+    """gym.make("WaveTank-v0") as the README gives it: the embedded default scene, SPH tier."""
+    env = gym.make("WaveTank-v0")
+    base = env.unwrapped
+    assert base.tier == "sph" and base.scene.name == "default"
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    for _ in range(2):
+        obs, reward, terminated, truncated, _ = env.step(np.float32([0.0]))
+    assert env.observation_space.contains(obs) and not (terminated or truncated)
+    t, v = base.model.samples()
+    assert base.model.time == pytest.approx(2 * base.control_interval)
+    # the bed sensor in the settled tank reads rho g (h - z) within 2 % before any wave arrives
+    assert v[-1, base._j_p] == pytest.approx(base._p_static, rel=0.02)
+    env.close()

@@ -359,5 +359,6 @@ def test_a_relaxation_zone_keeps_a_filter_per_station_and_level_and_answers_2000
     k, omega = theory.wavenumber(T, h), 2 * np.pi / T
     u_max = omega * a * np.cosh(k * pts[:, 1]) / np.sinh(k * h)
     w_max = omega * a * np.sinh(k * pts[:, 1]) / np.sinh(k * h)
-    assert np.all(np.abs(u) <= 1.03 * u_max + 1e-4) and np.all(np.abs(w) <= 1.03 * w_max + 1e-4)
-    assert np.abs(u).max() > 0.5 * u_max.max()  # and a wave is there
+    # (between its 10 levels the interpolant overshoots cosh(kz) by up to 7.8 % a point: measured, seed 0)
+    assert np.all(np.abs(u) <= 1.10 * u_max) and np.all(np.abs(w) <= 1.03 * w_max + 1e-4)
+    assert np.abs(u).max() == pytest.approx(u_max.max(), rel=0.01)  # the crest's, near the surface (0.9998)

@@ -576,13 +576,20 @@ def test_an_interrupted_cache_write_leaves_no_temporary_file(tmp_path, monkeypat
 
 
 # --- 8. the test run is hermetic ------------------------------------------------------------------------
-def test_writes_go_to_the_session_cache():
+def test_writes_go_to_the_session_cache(monkeypatch):
     """Run by the next test in a fresh pytest with HOME empty: wavegym's and matplotlib's caches."""
     from wavegym import throughput
     from wavegym.cachedir import cache_dir
 
+    assert str(cache_dir()) == os.environ["WAVEGYM_CACHE"]  # the session's folder (conftest.py)
+    saved = throughput.path().read_bytes() if throughput.path().exists() else None
     throughput.record("cpu", 2e6, 2)
     assert throughput.read("cpu") == 2e6
+    # no later plan of this session reads the figure written here
+    if saved is None:
+        throughput.path().unlink()
+    else:
+        throughput.path().write_bytes(saved)
     import matplotlib.pyplot as plt
 
     plt.figure()

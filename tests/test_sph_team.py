@@ -103,12 +103,12 @@ def test_a_member_leaves_a_stopped_team_at_once_and_an_idle_one_after_its_naps()
     who = np.zeros((1, 1), np.int64)
     Q = team.control()
     team.stop(Q)
-    _serve(Q, hits, who, 1)  # compiled by this call
-    t0 = time.perf_counter()
     _serve(Q, hits, who, 1)
-    assert time.perf_counter() - t0 < 0.01
+    assert team.next_round(Q, 0) == -1  # a stopped team: the first look sends the member home
+    # an idle member waits SPINS + YIELDS + IDLE_NAPS times, then leaves (a count, not a clock)
+    last = team.SPINS + team.YIELDS + team.IDLE_NAPS
+    assert team.backoff(last - 1) and not team.backoff(last)
     t0 = time.perf_counter()
     _serve(team.control(), hits, who, 1)  # no round ever opens
-    idle = time.perf_counter() - t0
-    assert team.IDLE_NAPS * team.NAP_US * 1e-6 <= idle < 10.0
+    assert time.perf_counter() - t0 >= team.IDLE_NAPS * team.NAP_US * 1e-6  # it napped before it left
     assert hits.sum() == 0

@@ -101,8 +101,10 @@ def run_env_case(scene: str, steps: int, repeat: int, backend: str = "cpu") -> d
         tank = env.model
         settle_steps = tank.settle_steps
         t0 = time.perf_counter()
-        make().reset(seed=0)  # a second env, its settled state from the disk
+        second = make()
+        second.reset(seed=0)  # a second env, its settled state from the disk
         cached = time.perf_counter() - t0
+        cached_steps = second.model.settle_steps
         # the time in the solver's loop, per call (what is outside is Python)
         solver = tank.solver
         inner = [0.0]
@@ -161,6 +163,7 @@ def run_env_case(scene: str, steps: int, repeat: int, backend: str = "cpu") -> d
             "settle_steps": settle_steps,
             "settle_time": tank.config.settle_time,
             "first_reset_cached_s": cached,
+            "first_reset_cached_steps": cached_steps,
             "device": _device_name(backend),
         }
 
