@@ -387,10 +387,20 @@ def test_sph_divergence_truncates_with_the_reason(sph_env):
 
 
 def test_the_zero_argument_env_is_the_default_scene_on_sph():
-    """gym.make("WaveTank-v0") as the README gives it: the embedded default scene, SPH tier."""
+    """gym.make("WaveTank-v0") as the README gives it: the embedded default scene, SPH tier, planned
+    (its particles and spaces) without building the tank."""
     env = gym.make("WaveTank-v0")
     base = env.unwrapped
-    assert base.tier == "sph" and base.scene.name == "default"
+    assert base.tier == "sph" and base.scene.name == "default" and base._model is None
+    assert 4000 < base.plan.particles < 5000 and base.action_space.shape == (1,)
+    assert base.observation_space.shape[0] > 0
+
+
+@pytest.mark.slow
+def test_the_zero_argument_env_resets_and_steps():
+    """The same env reset (its still water settled: about a CPU-minute) and stepped."""
+    env = gym.make("WaveTank-v0")
+    base = env.unwrapped
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     for _ in range(2):

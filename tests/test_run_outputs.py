@@ -270,3 +270,39 @@ def test_an_sph_run_repeats_bitwise_however_it_is_cut_and_wherever_the_settle_ca
     a = (tmp_path / "a" / "probes.csv").read_bytes()
     assert a == (tmp_path / "b" / "probes.csv").read_bytes()
     assert len(a.splitlines()) == 1 + 16  # t = 0 ... 0.3 s every 0.02 s
+
+
+def test_a_rerun_interrupted_while_its_plot_is_drawn_keeps_the_complete_earlier_run(earlier_run, capsys,
+                                                                                   monkeypatch):
+    out, before = earlier_run
+    monkeypatch.setattr("wavegym.run.plot_probes", lambda *a, **k: _kill_self(signal.SIGTERM))
+    assert run_cli(capsys, "run", "tiny", "--model", "linear", "--out", out, "-q")[0] == 143
+    assert {k: v for k, v in _files(out).items() if not k.startswith("incomplete/")} == before
+    s = json.loads((out / "incomplete" / "summary.json").read_text())
+    assert s["interrupted"]["phase"] == "plot" and s["simulated_time"] == pytest.approx(s["planned_duration"])
+    assert not (out / "incomplete" / "probes.png").exists()
+
+
+def test_a_signal_while_a_snapshot_is_written_leaves_only_whole_listed_snapshots(tmp_path, capsys, monkeypatch):
+    meshio = pytest.importorskip("meshio")
+    from wavegym.outputs import read_series
+
+    write = meshio.write
+    calls = []
+
+    def write_then_die(path, *a, **k):
+        calls.append(path)
+        if len(calls) == 3:
+            Path(path).write_bytes(b"<VTKFile half")  # half a file, then the signal
+            _kill_self(signal.SIGTERM)
+        return write(path, *a, **k)
+
+    monkeypatch.setattr(meshio, "write", write_then_die)
+    out = tmp_path / "o"
+    code, _, _ = run_cli(capsys, "run", "tiny", "--model", "sph", "--duration", "0.4", "--vtk-every", "0.1",
+                         "--out", out, "-q", "--no-plot")
+    assert code == 143
+    s = json.loads((out / "summary.json").read_text())
+    listed = [f.name for _, f in read_series(out / "vtk" / "particles.pvd")]
+    assert listed == ["particles_00000.vtu", "particles_00001.vtu"] and s["outputs"]["vtk_snapshots"] == 2
+    assert sorted(p.name for p in (out / "vtk").iterdir()) == ["particles.pvd", *listed]

@@ -451,8 +451,14 @@ def write_vtu(path, particles: Mapping[str, np.ndarray]) -> Path:
     mesh = meshio.Mesh(np.column_stack([x, np.zeros(n), z]), [("vertex", np.arange(n).reshape(-1, 1))],
                        point_data=data)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meshio.write(path, mesh, file_format="vtu", binary=True)
+    fd, tmp = temp_beside(path, suffix=".vtu")
+    os.close(fd)
+    try:  # a snapshot appears only when whole
+        meshio.write(tmp, mesh, file_format="vtu", binary=True)
+        os.replace(tmp, path)
+    except BaseException:
+        unlink_quietly(tmp)
+        raise
     return path
 
 

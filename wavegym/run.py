@@ -32,8 +32,8 @@ from .scene import NoWaves
 from .theory import G
 
 COMPLETED, INTERRUPTED, DIVERGED = "completed", "interrupted", "diverged"
-#: the files of a run's folder that a run writes, and replaces when it has gone at least as far
-#: as the run it finds there (an earlier run's plot or snapshots never stay beside new data)
+#: the files of a run's folder that a run writes, and replaces when it completes or gets further than
+#: the run it finds there (an earlier run's plot or snapshots never stay beside new data)
 OWNED_FILES = ("probes.csv", "probes.json", "summary.json", "probes.png")
 #: the snapshots a run writes into its folder's ``vtk/`` (other files there are left alone)
 SNAPSHOT_FOLDER = "vtk"
@@ -319,7 +319,7 @@ def run_planned(scene, plan, out, *, vtk_every: Optional[float] = None, animatio
 
     Nothing a user has is lost: where ``out`` holds an earlier run, this run writes into
     ``out/incomplete`` and, when it ends, replaces the earlier run's files with its own if it
-    completed or got at least as far (simulated time); otherwise the earlier run stays and this
+    completed or got further (simulated time); otherwise the earlier run stays and this
     one's files stay in ``out/incomplete``.  Other files in ``out`` are never touched, and the
     animation file is written only when it is whole.  Ctrl-C (and SIGTERM where
     :func:`terminate_as_interrupt` is in force) and divergence end the run early with the status
@@ -369,7 +369,7 @@ class _Run:
         """Put this run's files in place of the earlier run's where it has something to show."""
         if self.work == self.out:
             return
-        if status == COMPLETED or simulated >= earlier - 1e-9:
+        if status == COMPLETED or simulated > earlier + 1e-9:
             trash = Path(tempfile.mkdtemp(prefix=".wavegym-replaced.", dir=self.out))
             _move_owned(self.out, trash)
             _move_owned(self.work, self.out)
@@ -380,7 +380,7 @@ class _Run:
                 pass
             self.work = self.out
         else:
-            self.notes.append(f"{self.out} holds an earlier run that got further (t = {earlier:.4g} s): it is "
+            self.notes.append(f"{self.out} holds an earlier run that got as far (t = {earlier:.4g} s): it is "
                               f"kept, and this run's outputs are in {self.work}")
 
     def execute(self) -> RunResult:
@@ -393,7 +393,7 @@ class _Run:
         progress = Progress(plan.duration, model.n_particles, enabled=not self.quiet)
         if earlier is not None:
             progress.note(f"{self.out} holds an earlier run: this one writes to {self.work} and replaces it "
-                          "once it has got as far")
+                          "when it completes or gets further")
         has_particles = hasattr(model, "particles")
         if (self.vtk_every or self.animation) and not has_particles:
             self.notes.append(f"the {plan.tier} tier has no particles; --vtk-every/--animate are ignored")

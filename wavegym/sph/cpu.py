@@ -1039,9 +1039,11 @@ def _compiled_and_held(dispatcher, args):
     """Compile ``dispatcher`` for ``args`` (or load it from the cache) where Ctrl-C may interrupt it,
     then hold Ctrl-C and SIGTERM for the compiled call (:mod:`wavegym.interrupts`: a handler that
     raises inside compiled code kills the process)."""
-    sig = tuple(nb.typeof(a) for a in args)
-    if sig not in dispatcher.overloads:
-        dispatcher.compile(sig)
+    overloads = getattr(dispatcher, "overloads", None)  # None: not a Numba dispatcher (a test's stand-in)
+    if overloads is not None:
+        sig = tuple(nb.typeof(a) for a in args)
+        if sig not in overloads:
+            dispatcher.compile(sig)
     with signals_held():
         yield
 
