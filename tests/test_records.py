@@ -112,6 +112,18 @@ def test_too_few_samples_named(tmp_path):
     _expect(_write(tmp_path, "few.txt", "t x\n0 0\n0.1 1\n0.2 2\n"), "only 3 samples", 4, 0, units="mm")
 
 
+def test_times_are_printed_as_numbers_and_an_empty_record_names_no_line(tmp_path):
+    p = _write(tmp_path, "back.txt", "0 0\n1 1\n0.5 2\n2 1\n")
+    with pytest.raises(SceneError, match=r"line 3, column 0: time 0\.5 s is not after the previous sample's 1 s "
+                                         r"\(line 2\)") as e:
+        read_record(p, units="mm")
+    assert "np." not in str(e.value)
+    for text in ("", "# only a comment\n\n"):
+        with pytest.raises(SceneError, match=r"empty\.txt: no samples \(the file holds no line of numbers\)") as e:
+            read_record(_write(tmp_path, "empty.txt", text), units="mm")
+        assert "line 0" not in str(e.value)
+
+
 def test_missing_and_empty_fields_named(tmp_path):
     _expect(_write(tmp_path, "miss.txt", "0 0\n0.1 1\n0.2\n0.3 2\n"), "missing", 3, 1, units="mm")
     _expect(_write(tmp_path, "empty.csv", "0,0\n0.1,\n0.2,1\n0.3,2\n"), "empty field", 2, 1, units="mm")

@@ -306,3 +306,27 @@ def test_a_signal_while_a_snapshot_is_written_leaves_only_whole_listed_snapshots
     listed = [f.name for _, f in read_series(out / "vtk" / "particles.pvd")]
     assert listed == ["particles_00000.vtu", "particles_00001.vtu"] and s["outputs"]["vtk_snapshots"] == 2
     assert sorted(p.name for p in (out / "vtk").iterdir()) == ["particles.pvd", *listed]
+
+
+# --- 8. the smaller ones ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("numerics, match", [
+    ("coefsound = 12.0\nsettle_coefsound = 15.0", r"\[numerics\]\.settle_coefsound must be at most coefsound = 12"),
+    ("coefh = 1.2\nsettle_coefh = 1.5", r"\[numerics\]\.settle_coefh must be 0 .* \[0\.5, coefh = 1\.2\], got 1\.5"),
+])
+def test_settle_numerics_beyond_the_runs_are_refused_when_the_scene_is_read(numerics, match):
+    text = TINY.replace("[numerics]", "[numerics]\n" + numerics, 1) if "[numerics]" in TINY \
+        else TINY + "\n[numerics]\n" + numerics + "\n"
+    for key in ("coefsound", "coefh", "settle_coefsound", "settle_coefh"):  # the shipped tiny's own, dropped
+        text = "\n".join(line for line in text.splitlines()
+                         if not line.startswith(f"{key} =") or line in numerics.splitlines())
+    with pytest.raises(SceneError, match=match):
+        parse_scene(text, "n.toml")  # the linear tier would never look at them: refused all the same
+
+
+def test_a_run_says_where_its_settled_state_came_from(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("WAVEGYM_CACHE", str(tmp_path / "cache"))
+    args = ("run", "tiny", "--model", "sph", "--duration", "0.1", "--no-plot")
+    _, _, first = run_cli(capsys, *args, "--out", tmp_path / "a")
+    _, _, second = run_cli(capsys, *args, "--out", tmp_path / "b")
+    assert "settling still water for 0.2 s" in first and "from the cache" not in first
+    assert "settled still water from the cache" in second and "settling still water" not in second
