@@ -151,6 +151,7 @@ def test_window_reproduces_the_linear_regular_wave(regular):
         b = steady_amplitude(tl, vl[:, j], w.t_start, w.t_end)
         a = steady_amplitude(t, v[:, j], w.t_start, w.t_end)
         assert abs(a.mean_level) < 0.1 * 2 * b.amplitude, name
+    # docs/coupled.md: each within 7 %, the mean within 5 % (measured 1.044, 1.004, 0.988, 0.956: mean 0.998)
     assert np.mean(ratios) == pytest.approx(1.0, abs=0.05), ratios
     # before SPH starts the window is still water (its settled state)
     before = t < model.sph_start

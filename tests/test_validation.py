@@ -33,8 +33,8 @@ def test_linear_tier_reproduces_correct_biesel(linear_steady):
     for r in linear_steady:
         assert r["status"] == "completed"
         assert r["biesel_amplitude"] == pytest.approx(theory.biesel_piston(r["T"], r["h"]) * r["A"])
-        # linear tier == first-order Biesel in the steady state: within 1 % (the brief: 2 %)
-        assert abs(r["vs_biesel_pct"]) < 1.0, r["label"]
+        # linear tier == first-order Biesel in the steady state: within 0.5 % as README says (measured: 0.13 % at most)
+        assert abs(r["vs_biesel_pct"]) < 0.5, r["label"]
         assert r["error_pct"] == pytest.approx(r["biesel_error_pct"], abs=1.0)
     errs = [abs(r["error_pct"]) for r in linear_steady]
     biesel = [abs(r["biesel_error_pct"]) for r in linear_steady]
