@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -209,3 +210,36 @@ def test_cli_replay_bad_measured_file_exits_2_before_running(tmp_path, capsys):
                  "--measured", str(meas)]) == 2
     assert "m.csv, line 4, column 1 ('eta'): non-numeric value 'x'" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_cli_sph_replay_carries_the_wave_to_its_gauge_as_the_planner_expects(tmp_path, capsys):
+    """The tiny scene's own stroke replayed on the SPH tier for 4.4 s (the wave reaches the 0.8 m gauge
+    after ~1.9 s): the gauge's steady height against the linear tier's replay of the same record is
+    the planner's decay model's (plan.travel_loss: 0.84 at dp 10 mm) within 7 points (measured 0.89),
+    and the bed sensor's dynamic amplitude is the linear transfer rho g a / cosh(kh) of the SPH wave's
+    own amplitude within 10 % (measured 0.94: the bed sensor reads 5-10 % low at H/dp 1.3-4)."""
+    from wavegym.analysis import steady_amplitude
+    from wavegym.plan import _farthest_probe, _travel_numerics, travel_loss
+    from wavegym.scene import load_scene
+    from wavegym.theory import wavenumber
+
+    scene = load_scene("tiny")
+    t = np.arange(0.0, 5.0001, 0.01)
+    path = write_record(tmp_path / "tiny_stroke.txt", (t, scene.motion().position(t)), units="m")
+    amp = {}
+    for tier in ("linear", "sph"):
+        out = tmp_path / tier
+        assert main(["replay", str(path), "--scene", "tiny", "--model", tier, "--duration", "4.4", "--out",
+                     str(out), "--no-plot", "-q"]) == 0
+        s = json.loads((out / "summary.json").read_text())
+        assert s["tier"] == tier and s["status"] == "completed"
+        _, tt, v = read_probes_csv(out / "probes.csv")
+        amp[tier] = [steady_amplitude(tt, v[:, j], 2.0, 4.4).amplitude for j in (0, 1)]
+    dp = load_scene("tiny").numerics.dp
+    expected = travel_loss(dp, _farthest_probe(scene), 0.8, scene.depth, **_travel_numerics(scene)).ratio
+    ratio = amp["sph"][0] / amp["linear"][0]
+    assert ratio == pytest.approx(expected, abs=0.07) and ratio < 1.0, (ratio, expected)
+    transfer = 1000 * 9.81 * amp["sph"][0] / math.cosh(float(wavenumber(0.8, scene.depth)) * scene.depth)
+    assert 0.90 < amp["sph"][1] / transfer < 1.0
+    assert amp["linear"][1] == pytest.approx(1000 * 9.81 * amp["linear"][0] / math.cosh(
+        float(wavenumber(0.8, scene.depth)) * scene.depth), rel=0.01)
