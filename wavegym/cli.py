@@ -29,7 +29,9 @@ EXIT_CODES = """exit status:
   3    the simulation diverged
   130  interrupted (Ctrl-C)
   143  terminated (SIGTERM)
-Ctrl-C and SIGTERM keep probes.csv and a summary.json that says "interrupted" and up to when."""
+Ctrl-C and SIGTERM keep probes.csv and a summary.json that says "interrupted" and up to when.
+A run into a folder holding an earlier run writes into its incomplete/ and replaces the earlier
+run only when it completes or gets further."""
 
 
 @dataclass(frozen=True)
