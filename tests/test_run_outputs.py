@@ -330,3 +330,17 @@ def test_a_run_says_where_its_settled_state_came_from(tmp_path, capsys, monkeypa
     _, _, second = run_cli(capsys, *args, "--out", tmp_path / "b")
     assert "settling still water for 0.2 s" in first and "from the cache" not in first
     assert "settled still water from the cache" in second and "settling still water" not in second
+
+
+def test_an_earlier_run_killed_outright_counts_by_its_data(tmp_path, capsys, monkeypatch):
+    """A run killed with SIGKILL leaves summary.json saying "running" at t = 0 and probes.csv up to
+    where it got: a rerun that stops earlier than that keeps it."""
+    out = tmp_path / "o"
+    assert run_cli(capsys, "run", "tiny", "--model", "linear", "--out", out, "-q", "--no-plot")[0] == 0
+    s = json.loads((out / "summary.json").read_text())
+    s.update(status="running", simulated_time=0.0)
+    (out / "summary.json").write_text(json.dumps(s))
+    before = _files(out)
+    _linear_tank_that(monkeypatch, advance_hook=lambda m: m.time >= 2.0 and _kill_self(signal.SIGINT))
+    assert run_cli(capsys, "run", "tiny", "--model", "linear", "--out", out, "-q", "--no-plot")[0] == 130
+    assert {k: v for k, v in _files(out).items() if not k.startswith("incomplete/")} == before

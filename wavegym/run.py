@@ -96,15 +96,16 @@ def holds_run(folder: Path) -> bool:
 
 
 def simulated_extent(folder: Path) -> float:
-    """How far (simulated s) the run in ``folder`` got: its summary's, else its probes.csv's last time,
-    else 0 (nothing readable)."""
+    """How far (simulated s) the run in ``folder`` got: the later of its summary's time and its
+    probes.csv's last row (a run killed outright leaves a summary that still says 0), else 0."""
     import json
 
     folder = Path(folder)
+    extent = 0.0
     try:
         v = json.loads((folder / "summary.json").read_text(encoding="utf-8")).get("simulated_time")
         if isinstance(v, (int, float)) and math.isfinite(v):
-            return float(v)
+            extent = float(v)
     except (OSError, ValueError, AttributeError):
         pass
     try:
@@ -112,9 +113,12 @@ def simulated_extent(folder: Path) -> float:
             f.seek(0, os.SEEK_END)
             f.seek(max(0, f.tell() - 4096))
             last = f.read().decode("utf-8", "replace").strip().splitlines()[-1]
-        return max(float(last.split(",")[0]), 0.0)
+        t = float(last.split(",")[0])
+        if math.isfinite(t):
+            extent = max(extent, t)
     except (OSError, ValueError, IndexError):
-        return 0.0
+        pass
+    return extent
 
 
 def _move_owned(src: Path, dst: Path) -> None:
