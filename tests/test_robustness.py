@@ -56,6 +56,16 @@ VECTOR_SCRIPT = """
         obs, r, term, trunc, info = env.step(np.zeros((2, 1), np.float32))
     env.close()
     print("ok", obs.shape, np.isfinite(obs).all(), sorted(set(info["tier"])))
+    if method == "default":  # each worker's env against the same env built here, seeded alike
+        alone = []
+        for i in range(2):
+            single = gym.make("WaveTank-v0", scene="tiny", model="sph", episode_seconds=0.4)
+            o, _ = single.reset(seed=i)
+            for _ in range(2):
+                o, *_ = single.step(np.zeros(1, np.float32))
+            alone.append(o)
+            single.close()
+        print("alone", float(np.abs(np.stack(alone) - obs).max()), float(np.abs(obs).max()))
 """
 
 
@@ -67,6 +77,11 @@ def test_async_vector_env_of_sph_envs_runs_under_every_start_method(method):
     assert r.returncode == 0, r.stderr[-3000:]
     assert "ok (2, 37) True ['sph']" in r.stdout
     assert "GNU OpenMP" not in r.stderr
+    if method == "default":
+        # the vector env's observations are the single envs' (the solver repeats bitwise:
+        # docs/notes/reproducibility.md), and not all zero
+        diff, scale = (float(v) for v in r.stdout.split("alone ")[1].split()[:2])
+        assert diff == 0.0 and scale > 0.01, r.stdout
 
 
 def test_sb3_subproc_vec_env_with_its_default_start_method():
