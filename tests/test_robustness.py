@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import wavegym  # noqa: F401  (registers WaveTank-v0)
+from fault_injection import kill_self, linear_model_that
 from wavegym import cli
 from wavegym.outputs import read_probes_csv
 from wavegym.plan import plan
@@ -271,30 +272,7 @@ def test_a_signal_mid_run_leaves_a_summary_that_says_interrupted_and_up_to_when(
 
 
 # --- fault injection in process: settling, running, writing ---------------------------------------
-def _linear_model_that(monkeypatch, *, settle=None, advance_hook=None):
-    linear = pytest.importorskip("wavegym.models.linear")
-    settle_action = settle
-
-    class Tank(linear.LinearTank):
-        settled = settle_action is None
-
-        def settle(self):
-            settle_action()
-
-        def advance(self, t_end):
-            super().advance(t_end)
-            if advance_hook is not None:
-                advance_hook(self)
-
-    def build(plan_, scene, backend=None):
-        return Tank(scene.probes, scene.depth, output_dt=scene.output.dt, motion=scene.motion())
-
-    monkeypatch.setattr("wavegym.plan.build_model", build)
-
-
-def _kill_self(sig):
-    os.kill(os.getpid(), sig)
-    time.sleep(0.5)  # the handler runs at the next bytecode
+_linear_model_that, _kill_self = linear_model_that, kill_self
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

@@ -13,6 +13,7 @@ import numba as nb
 import numpy as np
 import pytest
 
+from fault_injection import kill_self, linear_model_that
 from wavegym import cli
 from wavegym.errors import SceneError
 from wavegym.outputs import ProbeCSV, read_probes_csv, vtk_available
@@ -28,31 +29,7 @@ def run_cli(capsys, *argv):
     return code, out, err
 
 
-def _kill_self(sig):
-    os.kill(os.getpid(), sig)
-    time.sleep(0.5)  # the handler runs at the next bytecode
-
-
-def _linear_tank_that(monkeypatch, *, settle=None, advance_hook=None):
-    """The linear tier, with a settle (``settle()`` called) and a hook after each advance."""
-    from wavegym.models.linear import LinearTank
-
-    settle_action = settle
-
-    class Tank(LinearTank):
-        settled = settle_action is None
-
-        def settle(self):
-            settle_action()
-
-        def advance(self, t_end):
-            super().advance(t_end)
-            if advance_hook is not None:
-                advance_hook(self)
-
-    monkeypatch.setattr("wavegym.plan.build_model",
-                        lambda plan_, scene, backend=None: Tank(scene.probes, scene.depth,
-                                                                output_dt=scene.output.dt, motion=scene.motion()))
+_kill_self, _linear_tank_that = kill_self, linear_model_that
 
 
 def _files(folder: Path) -> dict:
