@@ -49,9 +49,13 @@ def test_the_scene_and_the_solver_take_their_keys_and_defaults_from_the_schema()
     for f in numerics.FIELDS:
         if f.default is not None:
             assert config_defaults[f.name] == f.default, f.name
-    # what the planner does not set itself goes to SPHConfig as the scene gives it
+    # what the planner does not set itself goes to SPHConfig as the scene's preset and keys give it
     scene = parse_scene(SCENE + "[numerics]\ndp = 0.01\ncoefh = 2.0\ndamping_length = 0.5\ndiffusion = \"molteni\"\n")
-    assert scene.numerics.sph_overrides() == {"coefh": 2.0, "diffusion": "molteni"}
+    overrides = scene.numerics.sph_overrides()
+    assert "dp" not in overrides and "damping_length" not in overrides
+    expected = {f.name: numerics.preset_value(numerics.DEFAULT_PRESET, f.name) for f in numerics.FIELDS
+                if not f.planned}
+    assert overrides == {**expected, "coefh": 2.0, "diffusion": "molteni"}
 
 
 @pytest.mark.parametrize("field", [f for f in numerics.FIELDS if f.bounds and f.name != "dp"], ids=lambda f: f.name)

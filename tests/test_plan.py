@@ -10,6 +10,7 @@ import pytest
 from wavegym import plan as planmod
 from wavegym import theory
 from wavegym.errors import SceneError
+from wavegym.validation.table5 import with_numerics
 from wavegym.plan import build_model, estimate_particles, plan, read_throughput
 from wavegym.scene import load_scene, parse_scene
 from wavegym.sph.config import CPU_LIST_BELOW
@@ -82,9 +83,11 @@ def test_obstacle_end_not_the_probe_sets_the_cut():
     assert p.domain_length == pytest.approx(24.85 + 0.5 * L + L)
 
 
-def test_dp_from_the_wave_height_rule():
-    # the small T = 1.95 s wave: H/dp >= 10 asks for finer than the distance does
-    p = plan(load_scene("kobe_T1.95_A16.5_h0.40"))
+def test_the_wave_height_rule_holds_only_where_the_numerics_decay_has_no_measured_range():
+    # the small T = 1.95 s wave under the plain numerics (a decay model without measured runs to bound
+    # it): H/dp >= 10 asks for finer than the distance does
+    scene = load_scene("kobe_T1.95_A16.5_h0.40")
+    p = plan(with_numerics(scene, {"preset": "plain"}))
     H = hand_biesel_height(1.95, 0.0165, 0.4)  # 23.0 mm
     assert p.wave_height == pytest.approx(H, rel=1e-6)
     # the coarsest tidy dp with H/dp >= 10: 2.2 mm
@@ -92,6 +95,21 @@ def test_dp_from_the_wave_height_rule():
     assert p.dp >= 0.9 * H / planmod.WAVE_HEIGHT_PER_DP
     assert p.dp == pytest.approx(0.0022)
     assert "the coarsest that meets H/dp >= 10" in " ".join(p.reasons)
+    # the wave preset's decay model covers the scene (kh 0.70, 6.9 L, H/dp 1.3): it alone sizes dp, eight
+    # times coarser, and the plan says so with the height it expects
+    wave = plan(scene)
+    assert wave.dp > 7 * p.dp
+    text = " ".join(wave.reasons)
+    assert "the decay model of these numerics, inside its measured range" in text and "H/dp >= 10" not in text
+    expect = planmod.travel_loss(wave.dp, 24.6, 1.95, 0.4, coefh=1.5, diffusion="fourtakas", alpha=0.0,
+                                 coefsound=20.0, velocity_filter=30.0, H=H)
+    assert expect.outside == ()
+    # 6.9 wavelengths is past what the budget allows at any dp (the model's floor): dp is where the loss
+    # stops falling, and the plan says so
+    floor = planmod.least_loss(24.6, 1.95, 0.4, coefh=1.5, diffusion="fourtakas", alpha=0.0, coefsound=20.0,
+                               velocity_filter=30.0)
+    assert floor > planmod.DECAY_BUDGET and 1 - expect.ratio <= floor + planmod.FLOOR_MARGIN + 1e-9
+    assert any(f"lose {floor:.1%} there at any dp" in w for w in wave.warnings)
 
 
 def test_dp_from_the_depth_rule_when_there_is_no_wave():
@@ -111,8 +129,8 @@ def test_obstacle_gap_can_set_dp():
 
 def test_explicit_dp_wins_but_a_coarse_one_is_warned_about():
     scene = load_scene(KOBE)
-    coarse = plan(scene, dp=0.01)
-    assert coarse.dp == 0.01
+    coarse = plan(scene, dp=0.03)
+    assert coarse.dp == 0.03
     assert any("coarser than the accuracy target" in w for w in coarse.warnings)
     fine = plan(scene, dp=0.003)
     assert fine.dp == 0.003 and not any("coarser" in w for w in fine.warnings)
@@ -184,7 +202,7 @@ def test_cost_is_particles_times_steps_over_throughput():
     assert p.est_seconds == pytest.approx(p.particles * p.est_steps * (cfg.coefh / math.sqrt(2)) ** 2 * 1.1
                                           / p.throughput)
     fluid = (p.domain_length / p.dp) * (0.4 / p.dp)
-    assert fluid < p.particles < 1.05 * fluid  # boundary layers add a few percent
+    assert fluid < p.particles < 1.15 * fluid  # boundary layers add a few percent (13 % at dp 18 mm)
     # days on the CPU: the warning points at the GPU
     assert p.est_seconds > 3600
     assert any("GPU" in w and "CPU" in w for w in p.warnings)
@@ -224,7 +242,7 @@ def test_throughput_from_the_benchmark_file_and_a_corrupt_one_ignored(tmp_path, 
     cache.mkdir()
     (cache / "throughput.json").write_text(json.dumps({"particle_steps_per_s": 2.5e6, "backend": "cpu"}))
     p = plan(load_scene("tiny"))
-    assert p.throughput == 2.5e6 and "benchmark" in p.throughput_source
+    assert p.throughput == 2.5e6 and "measured on this machine by wavegym bench" in p.throughput_source
     assert p.est_seconds == pytest.approx(p.particles * p.est_steps * planmod.step_cost_factor(p.sph_config, p.particles)
                                           / 2.5e6)
     (cache / "throughput.json").write_text("{not json")
@@ -247,9 +265,13 @@ def test_plan_json_has_the_interface_keys():
 
 
 def test_describe_says_what_and_why():
-    text = plan(load_scene(KOBE)).describe()
-    # the wave's height sets dp here (H/dp >= 10); the decay model keeps all of it over 24.6 m
-    for needle in ("sph tier", "dp = 4.5 mm", "H/dp >= 10", "expected SPH height at 24.6 m: 100%",
+    p = plan(load_scene(KOBE))
+    text = p.describe()
+    expect = planmod.travel_loss(p.dp, 24.6, 1.95, 0.4, coefh=1.5, diffusion="fourtakas", alpha=0.0,
+                                 coefsound=20.0, velocity_filter=30.0, H=p.wave_height)
+    rms = planmod.DECAY_MODELS[(1.5, "fourtakas", True)].rms_residual
+    for needle in ("sph tier", f"dp = {p.dp * 1e3:.3g} mm", "inside its measured range",
+                   f"expected SPH height at 24.6 m: {expect.ratio:.1%} +- {rms:.0%} (rms of its measured runs)",
                    "damping zone", "front at the farthest probe", "cost"):
         assert needle in text
 
@@ -332,9 +354,8 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     # the steep Kobe T = 1.15 s case: the distance sets dp, finer than H/dp >= 10 asks
     scene = load_scene("kobe_T1.15_A50.5_h0.40")
     p = plan(scene)
-    assert "height lost by 24.6 m" in " ".join(p.reasons) and p.dp < p.wave_height / planmod.WAVE_HEIGHT_PER_DP
-    own = dict(coefh=scene.numerics.coefh, diffusion=scene.numerics.diffusion, alpha=scene.numerics.alpha,
-               coefsound=scene.numerics.coefsound, velocity_filter=scene.numerics.velocity_filter)
+    assert "height lost by 24.6 m" in " ".join(p.reasons)
+    own = {k: scene.numerics.value(k) for k in ("coefh", "diffusion", "alpha", "coefsound", "velocity_filter")}
     assert p.dp == pytest.approx(planmod._round_down(planmod.dp_for_travel(24.6, 1.15, 0.4, **own)))
     # an explicit coarse dp is told how much of the wave will arrive: the scene's numerics measured 0.491
     # of the linear height at 24.6 m with dp 40 mm and 0.732 with 27 mm (docs/validation/sph_filter)
@@ -358,11 +379,12 @@ def test_default_scene_expected_height_against_its_measured_run():
     p = plan(load_scene("default"))
     scene = load_scene("default")
     num = scene.numerics
-    assert (num.alpha, num.laminar_nu, num.coefsound, num.coefh, num.velocity_filter) == (0.0, 1e-6, 14.0, 1.5, 30.0)
+    assert tuple(num.value(k) for k in ("alpha", "laminar_nu", "coefsound", "coefh", "velocity_filter")) == \
+        (0.0, 1e-6, 14.0, 1.5, 30.0)
     loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.5, diffusion="fourtakas", alpha=0.0, coefsound=14.0,
                                velocity_filter=30.0)
     assert 0.93 < loss.ratio <= 0.98 and loss.viscous == 1.0 and loss.basis is not None
-    assert f"expected SPH height at 2.75 m: {loss.ratio:.0%}" in " ".join(p.reasons)
+    assert f"expected SPH height at 2.75 m: {loss.ratio:.1%}" in " ".join(p.reasons)
     assert not any("artificial viscosity alone" in w for w in p.warnings)
     unfiltered = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.0,
                                      coefsound=14.0)

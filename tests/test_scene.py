@@ -75,14 +75,15 @@ def test_every_shipped_scene_loads_and_the_kobe_matrix_is_complete():
         assert {(p.kind, p.x, p.z) for p in s.probes} == {("elevation", 24.6, 0.0), ("pressure", 24.6, 0.0)}
         # the ramp stands in for the records' gradual start: a few periods
         assert 2 <= s.waves.ramp_time / s.waves.period <= 5
-        # the paper's Table 3 (CFL 0.3, coefsound 20) with the wave numerics the decay benchmark measured,
-        # the training scene's: coefh 1.5 settled at 1.2, the velocity filter, laminar viscosity, Fourtakas
+        # the wave preset as it is: the paper's Table 3 (CFL 0.3, coefsound 20) with the numerics the decay
+        # benchmark measured, the training scene's: coefh 1.5 settled at 1.2, the filter, laminar viscosity
         n, tr = s.numerics, scenes["training"].numerics
-        assert n.dp is None and n.cfl == 0.3 and n.coefsound == 20.0
+        assert n.preset_name == "wave" and n.pinned() == {}
+        assert (n.value("cfl"), n.value("coefsound")) == (0.3, 20.0)
         for key in ("coefh", "settle_coefh", "velocity_filter", "alpha", "laminar_nu", "diffusion"):
-            own = getattr(tr, key)
-            assert getattr(n, key) == (numerics_schema.default(key) if own is None else own), key
-        assert (n.coefh, n.velocity_filter, n.alpha, n.diffusion) == (1.5, 30.0, 0.0, "fourtakas")
+            assert n.value(key) == tr.value(key), key
+        assert (n.value("coefh"), n.value("velocity_filter"), n.value("alpha"), n.value("diffusion")) == \
+            (1.5, 30.0, 0.0, "fourtakas")
         cases.add((s.waves.period, round(s.waves.amplitude * 1e3, 1), s.tank.depth))
     assert cases == {(T, A, h) for T in KOBE_T for A in KOBE_A for h in KOBE_H}
     for name in ("still_water", "training", "tiny", "default", "kobe_obstacle_T1.15_A50.5_h0.60"):

@@ -8,6 +8,7 @@ the solver alike.
 """
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 from typing import Any, Optional
@@ -56,7 +57,9 @@ def string_problem(value, choices: Optional[tuple[str, ...]] = None) -> Optional
     if not isinstance(value, str):
         return f"must be a string, got {type(value).__name__} {value!r}"
     if choices is not None and value not in choices:
-        return f"must be one of {', '.join(map(repr, choices))}, got {value!r}"
+        close = difflib.get_close_matches(value, choices, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        return f"must be one of {', '.join(map(repr, choices))}, got {value!r}{hint}"
     return None
 
 
@@ -176,10 +179,49 @@ FIELDS: tuple[Field, ...] = (
 )
 
 BY_NAME: dict[str, Field] = {f.name: f for f in FIELDS}
-#: the keys of a scene's [numerics] table, in schema order
-KEYS: tuple[str, ...] = tuple(BY_NAME)
+
+# --- presets ----------------------------------------------------------------------------
+#: named sets of numerics: a scene's ``[numerics] preset`` picks one (DEFAULT_PRESET when it names
+#: none), its own keys go on top, and a key the preset leaves out takes the field's default above
+PRESETS: dict[str, dict] = {
+    # the numerics the project validates waves with (docs/notes/velocity-filter.md, docs/validation.md):
+    # the paper's Table 3 kernel, scheme, CFL, sound speed and delta-SPH, with coefh 1.5 settled at
+    # 1.2, the fourth-order velocity filter at 30/s, water's laminar viscosity instead of the artificial
+    # one, and Fourtakas diffusion.  A Kobe wave (A = 33 mm, dp 20 mm) loses 0.53 % of its height per
+    # wavelength with them, 5.5 % with coefh 1.2 and alpha 1e-4; still water's bottom within 0.5 %
+    "wave": dict(coefh=1.5, settle_coefh=1.2, velocity_filter=30.0, coefsound=20.0, cfl=0.3, alpha=0.0,
+                 laminar_nu=1e-6, delta=0.1, diffusion="fourtakas", scheme="symplectic"),
+    # the reference paper's DualSPHysics 4.0 set (its Table 3): Wendland, symplectic, alpha 1e-4,
+    # coefsound 20, coefh 2, CFL 0.3, delta-SPH 0.1 (Molteni-Colagrossi's, the only one 4.0 had)
+    "paper": dict(coefh=2.0, settle_coefh=0.0, velocity_filter=0.0, coefsound=20.0, cfl=0.3, alpha=1e-4,
+                  laminar_nu=0.0, delta=0.1, diffusion="molteni", scheme="symplectic"),
+    # the solver's field defaults alone: the fewest neighbours (coefh 1.2) and alpha 0.01, which costs
+    # a wave several per cent of its height per wavelength; cheap tanks for tests and still water
+    "plain": {},
+}
+DEFAULT_PRESET = "wave"
+PRESET_NAMES: tuple[str, ...] = tuple(PRESETS)
+
+for _name, _values in PRESETS.items():  # a preset is checked like a scene's table when the module loads
+    for _key, _v in _values.items():
+        assert _key in BY_NAME and not BY_NAME[_key].planned and BY_NAME[_key].problem(_v) is None, (_name, _key)
+
+
+def preset_problem(name) -> Optional[str]:
+    """What keeps ``name`` from naming a preset (with a did-you-mean), or None."""
+    return string_problem(name, PRESET_NAMES)
+
+
+def preset_value(preset: str, name: str):
+    """The value of numerics key ``name`` under ``preset`` (the field's default where it sets none)."""
+    return PRESETS[preset].get(name, BY_NAME[name].default)
+
+
+#: the keys of a scene's [numerics] table: the preset, then the fields in schema order
+KEYS: tuple[str, ...] = ("preset", *BY_NAME)
 
 
 def default(name: str):
-    """SPHConfig's value of numerics key ``name`` when the scene does not pin it."""
+    """SPHConfig's value of numerics key ``name`` when it is built without a scene (the field's default:
+    a scene's value comes from its preset, :func:`preset_value`)."""
     return BY_NAME[name].default

@@ -47,7 +47,7 @@ from .sph.backends import BACKENDS, resolve_backend  # noqa: F401 (BACKENDS: the
 from .sph.config import CPU_LIST_BELOW, SPHConfig
 from .throughput import BENCH_COEFH
 from .throughput import path as throughput_path
-from .throughput import read as read_measured_throughput
+from .throughput import read_entry as read_throughput_entry
 
 MODELS = ("sph", "linear", "coupled", "auto")
 #: the tier ``wavegym run``/``plan`` and ``WaveTank-v0`` use when no model is named.  plan() itself
@@ -78,36 +78,139 @@ OBSTACLE_GAP_PER_DP = 10.0
 DECAY_REF_DP_OVER_L = 0.04 / 1.8247
 #: the same reference against the depth, for models whose loss follows depth/dp rather than dp/L
 DECAY_REF_DP_OVER_DEPTH = 0.04 / 0.4
-#: (coefh, diffusion, velocity filter on) -> (d_ref, p, g_ref, q, the finest dp measured, how it was measured,
-#: the length dp is scaled by: "wavelength" or "depth"); below that dp the model is an extrapolation (and says so)
+
+
+@dataclass(frozen=True)
+class MeasuredDecay:
+    """SPH's steady height over the linear tier's at gauges along one run: the points a decay model
+    was fitted on (or checked against), with what it was: where, period T (s), depth h (m), wave
+    height H (m), dp (m), and ((x in m from the piston, SPH/linear), ...)."""
+
+    where: str
+    T: float
+    h: float
+    H: float
+    dp: float
+    points: tuple
+
+
+@dataclass(frozen=True)
+class DecayModel:
+    """One numerics' height loss with distance: (1 - g) (1 - d)^(x/L), d = max(d_ref s^p, d_floor) and
+    g = max(g_ref s^q, g_floor), s = dp over the wavelength or the depth (``scale``) against the reference.
+    ``measured``: the runs it was fitted on; where it has them, the planner trusts it inside their range
+    (:meth:`outside`) and quotes its residuals as the prediction's uncertainty."""
+
+    d_ref: float
+    p: float
+    g_ref: float
+    q: float
+    finest_dp: float
+    basis: str
+    scale: str = "wavelength"
+    d_floor: float = 0.0
+    g_floor: float = 0.0
+    measured: tuple = ()
+
+    def ratio(self, dp: float, x: float, T: float, h: float, g: float = theory.G) -> float:
+        """The numerical part of SPH's height over the linear tier's at x (no artificial viscosity)."""
+        L = float(theory.wavelength(T, h, g))
+        s = (dp / h) / DECAY_REF_DP_OVER_DEPTH if self.scale == "depth" else (dp / L) / DECAY_REF_DP_OVER_L
+        d = min(max(self.d_ref * s ** self.p, self.d_floor), 0.999)
+        g_loss = min(max(self.g_ref * s ** self.q, self.g_floor), 0.999)
+        return (1.0 - g_loss) * (1.0 - d) ** (x / L)
+
+    def residuals(self) -> list:
+        """(where, x, measured, modelled - measured) at every measured gauge."""
+        return [(m.where, x, r, self.ratio(m.dp, x, m.T, m.h) - r) for m in self.measured for x, r in m.points]
+
+    @property
+    def rms_residual(self) -> Optional[float]:
+        res = [e for *_, e in self.residuals()]
+        return math.sqrt(sum(e * e for e in res) / len(res)) if res else None
+
+    def ranges(self) -> dict:
+        """What the measured runs span: name -> (lowest, highest)."""
+        figures = {"depth/dp": [], "H/dp": [], "kh": [], "H/L": [], "x/L": []}
+        for m in self.measured:
+            L = float(theory.wavelength(m.T, m.h))
+            figures["depth/dp"].append(m.h / m.dp)
+            figures["H/dp"].append(m.H / m.dp)
+            figures["kh"].append(2 * math.pi * m.h / L)
+            figures["H/L"].append(m.H / L)
+            figures["x/L"] += [x / L for x, _ in m.points]
+        return {k: (min(v), max(v)) for k, v in figures.items()} if self.measured else {}
+
+    def outside(self, dp: float, x: float, wave_T: float, wave_H: float, h: float) -> list:
+        """The scene's figures outside what the measured runs span (``kh 2.9 > 1.38 measured``); empty
+        when the model covers the scene (or has no measured runs to say)."""
+        if not self.measured:
+            return []
+        L = float(theory.wavelength(wave_T, h))
+        here = {"depth/dp": h / dp, "H/dp": wave_H / dp, "kh": 2 * math.pi * h / L, "H/L": wave_H / L, "x/L": x / L}
+        out = []
+        for name, (lo, hi) in self.ranges().items():
+            v = here[name]
+            low, high = DECAY_RANGE_SIDES[name]
+            # the fitted range, a little widened: the measured points are not its edge's only evidence
+            if low and v < lo * (1 - DECAY_RANGE_SLACK):
+                out.append(f"{name} {v:.3g} < {lo:.3g} measured")
+            elif high and v > hi * (1 + DECAY_RANGE_SLACK):
+                out.append(f"{name} {v:.3g} > {hi:.3g} measured")
+        return out
+
+
+#: a scene figure up to this fraction beyond the measured runs' range still counts as covered
+DECAY_RANGE_SLACK = 0.1
+#: which side of the measured range a decay model may not be trusted beyond, per figure: (below, above).
+#: Fewer particles per depth or height than measured, a steeper wave, a longer travel are not covered;
+#: finer particles (the loss has its floors there), a gentler, more linear wave, a shorter travel are
+DECAY_RANGE_SIDES = {"depth/dp": (True, False), "H/dp": (True, False), "kh": (True, True), "H/L": (False, True),
+                     "x/L": (False, True)}
+
+#: (coefh, diffusion, velocity filter on) -> the decay model of those numerics; below its finest dp the
+#: model is an extrapolation (and says so)
 DECAY_MODELS = {
     # dp 40, 33, 27 mm over 2-24.6 m: d 6.09, 5.34, 4.54 %, g 11.6, 10.3, 7.1 % (docs/validation/sph_fourtakas)
-    (1.2, "fourtakas", False): (0.0612, 0.75, 0.120, 1.24, 0.027, "fitted at dp 40, 33, 27 mm", "wavelength"),
+    (1.2, "fourtakas", False): DecayModel(0.0612, 0.75, 0.120, 1.24, 0.027, "fitted at dp 40, 33, 27 mm"),
     # 13.7 % over 2-24.6 m at 40 mm; p from 12.8, 11.1, 7.0 % at 40, 33, 27 mm over 2-8 m, where g ~ 0
-    (2.0, "molteni", False): (0.137, 1.54, 0.0, 1.0, 0.027, "fitted at dp 40, 33, 27 mm", "wavelength"),
+    (2.0, "molteni", False): DecayModel(0.137, 1.54, 0.0, 1.0, 0.027, "fitted at dp 40, 33, 27 mm"),
     # dp 40 mm only, against the default over 2-8 m (7.5 and 9.2 % vs 6.6 %, docs/validation/decay_numerics)
-    (2.0, "fourtakas", False): (0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only", "wavelength"),
-    (1.2, "molteni", False): (0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only", "wavelength"),
+    (2.0, "fourtakas", False): DecayModel(0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
+    (1.2, "molteni", False): DecayModel(0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
     # the training wave at dp 20 mm against coefh 1.2's 4.51 %/L and 4.1 % near the piston
     # (docs/notes/training-numerics.md): coefh 1.35 4.79 %/L, 1.4 %
-    (1.35, "fourtakas", False): (0.0612 * 4.79 / 4.51, 0.75, 0.120 * 1.4 / 4.1, 1.24, 0.02,
-                                 "measured on the training wave at dp 20 mm only", "wavelength"),
+    (1.35, "fourtakas", False): DecayModel(0.0612 * 4.79 / 4.51, 0.75, 0.120 * 1.4 / 4.1, 1.24, 0.02,
+                                           "measured on the training wave at dp 20 mm only"),
     # coefh 1.5, alpha 0 + laminar, the Kobe wave (T 1.15 s, A 33 mm, L 1.82 m; docs/validation/decay):
     # 2.30 %/L at dp 20 mm and 0.65 %/L at dp 10 mm (3 L), near the piston 2.4 and 2.7 %: the power through
     # the two points, the loss near the piston their mean (an extrapolation outside 10-20 mm)
-    (1.5, "fourtakas", False): (0.0810, 1.823, 0.0255, 0.0, 0.01,
-                                "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm", "wavelength"),
-    # the same with the velocity filter at 30/s and the settle at coefh 1.2 (docs/notes/velocity-filter.md), the
-    # Kobe scenes' numerics: on kobe_T1.15_A50.5_h0.40 over 2-24.6 m (docs/validation/sph_filter) d 4.55 and
-    # 1.84 %/L, g 5.3 and 3.0 % at dp 40 and 27 mm: the powers through the two.  At dp 40 mm the T = 1.95 s
-    # wave (L 3.59 m) lost 3.57 %/L and 4.8 %, nearly what the T = 1.15 s one did: at fixed dp the loss per
-    # wavelength hardly follows L, so dp is scaled by the depth (as dp/L it would expect 0.95 %/L there).  The
-    # A = 33 mm wave at dp 20 mm (0.53 %/L, 2.6 %; 0.951 at 4 L) is within 0.6 % of the model at 4 L; at dp
-    # 10 mm it measured 0.959 at 3 L where the model gives 0.988: finer than 20 mm the model is optimistic
-    (1.5, "fourtakas", True): (0.0455, 2.31, 0.0533, 1.50, 0.02,
-                               "fitted at dp 40 and 27 mm (Kobe A = 50.5 mm, T = 1.15 s), checked at T = 1.95 s "
-                               "and at 20 mm (A = 33 mm)", "depth"),
+    (1.5, "fourtakas", False): DecayModel(0.0810, 1.823, 0.0255, 0.0, 0.01,
+                                          "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm"),
+    # the "wave" preset (coefh 1.5 settled at 1.2, the velocity filter at 30/s): least squares over every
+    # gauge of the runs below (docs/notes/planner-decay.md).  At fixed dp the loss per wavelength hardly
+    # follows L (the T = 1.95 s wave lost 3.6 %/L at dp 40 mm, the T = 1.15 s one 4.6 %), so dp is scaled by
+    # the depth; finer than depth/20 the loss stops falling (0.34-1.5 %/L, 1-3 % near the piston): the floors
+    (1.5, "fourtakas", True): DecayModel(
+        0.0444, 2.15, 0.0374, 2.46, 0.01, "least squares over the measured runs of the wave preset", "depth",
+        d_floor=0.0078, g_floor=0.0138, measured=(
+            MeasuredDecay("kobe_T1.15_A50.5_h0.40 at dp 40 mm (docs/validation/sph_filter)", 1.15, 0.4, 0.132, 0.04,
+                          ((2, .883), (4, .853), (8, .776), (12, .705), (16, .638), (20, .576), (24.6, .491))),
+            MeasuredDecay("kobe_T1.15_A50.5_h0.40 at dp 27 mm (docs/validation/sph_filter)", 1.15, 0.4, 0.1323, 0.027,
+                          ((2, .934), (4, .926), (8, .902), (12, .869), (16, .843), (20, .802), (24.6, .732))),
+            MeasuredDecay("kobe_T1.95_A50.5_h0.40 at dp 40 mm (docs/validation/sph_filter)", 1.95, 0.4, 0.072, 0.04,
+                          ((2, .951), (4, .909), (8, .854), (12, .853), (16, .808), (20, .772), (24.6, .748))),
+            MeasuredDecay("the Kobe A = 33 mm decay case at dp 20 mm (docs/validation/decay)", 1.15, 0.4, 0.0862,
+                          0.02, ((1.82, .9678), (3.639, .962), (5.459, .9631), (7.278, .9506))),
+            MeasuredDecay("the Kobe A = 33 mm decay case at dp 10 mm (docs/validation/decay)", 1.15, 0.4, 0.0862,
+                          0.01, ((1.82, .988), (3.639, .972), (5.459, .959))),
+            MeasuredDecay("the training wave at dp 20 mm (docs/validation/decay)", 1.0, 0.3, 0.0779, 0.02,
+                          ((1.373, .9656), (2.746, .9671), (4.119, .9617), (5.492, .9564))),
+            MeasuredDecay("the training wave, a third of the height, at dp 20 mm (docs/validation/decay)", 1.0, 0.3,
+                          0.026, 0.02, ((2.75, .9842),)),
+        )),
 }
+
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05
 
@@ -163,10 +266,10 @@ STATIONS_PER_WAVELENGTH = 16
 COUPLED_AUTO_SAVING = 0.5
 
 # --- cost ---------------------------------------------------------------------------
-#: particle-steps per second when no benchmark result is at hand: `wavegym bench`
-#: on a quiet 2-core machine gave 2.3e6 at 26k-52k particles and 1.65e6 at 7k
-#: (2 threads; docs/validation.md); small tanks pay a fixed per-step cost, so
-#: the default sits below both.  A local `wavegym bench` result replaces it.
+#: particle-steps per second when nothing has measured this machine: the slowest 2-core machine the
+#: README's figures were measured on ran the default scene's waves at 1.5e6 (the fastest: 4.3e6 in the
+#: benchmark), so a first plan errs long.  `wavegym bench`, or the first SPH run of a few seconds on
+#: the CPU, measures this machine and replaces it.
 DEFAULT_CPU_THROUGHPUT = 1.5e6
 #: the velocity filter's share of a step, on top of the step without it, where it runs over the CPU's
 #: neighbour list (below sph.config.CPU_LIST_BELOW particles) and where it searches the cells (larger
@@ -208,14 +311,16 @@ def read_throughput(backend: str, path: Optional[Path] = None) -> tuple[float, s
     """(particle-steps/s, where it came from, warnings) for ``backend`` ("cpu" or "cuda")."""
     path = throughput_path() if path is None else Path(path)
     default = (GPU_THROUGHPUT_ESTIMATE, "GPU estimate (no benchmark)") if backend == "cuda" else \
-        (DEFAULT_CPU_THROUGHPUT, "shipped default for a 2-core CPU (no benchmark)")
+        (DEFAULT_CPU_THROUGHPUT, "shipped default, the slowest 2-core machine measured (nothing has measured "
+                                 "this one: `wavegym bench` does, as does the first SPH run)")
     try:
-        value = read_measured_throughput(backend, path)
+        entry = read_throughput_entry(backend, path)
     except ValueError as e:  # json.JSONDecodeError is a ValueError
         return default[0], default[1], [f"ignored the benchmark file {path}: {e}"]
-    if value is None:
+    if entry is None:
         return default[0], default[1], []
-    return value, f"benchmark ({path})", []
+    value, source = entry
+    return value, f"measured on this machine by {source} ({path})", []
 
 
 # --- the plan -----------------------------------------------------------------------
@@ -395,42 +500,62 @@ class TravelLoss:
     basis: Optional[str]
     #: the finest dp that decay was measured at (below it the model extrapolates)
     finest_measured_dp: float
+    #: the rms of the model's residuals over its measured runs (None: it has none listed)
+    uncertainty: Optional[float] = None
+    #: the scene's figures outside the measured runs' range (empty: covered, or nothing to say)
+    outside: tuple = ()
+
+
+def decay_model(coefh: float, diffusion: str, velocity_filter: float = 0.0) -> Optional[DecayModel]:
+    """The measured decay model of these numerics (None: not measured)."""
+    return DECAY_MODELS.get((round(float(coefh), 3), diffusion, float(velocity_filter) > 0.0))
 
 
 def travel_loss(dp: float, x: float, T: float, h: float, coefh: float, diffusion: str, alpha: float,
-                coefsound: float, velocity_filter: float = 0.0, g: float = theory.G) -> TravelLoss:
-    """The planner's model of SPH's height loss over x metres (see DECAY_MODELS)."""
-    return _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter, g)(dp)
+                coefsound: float, velocity_filter: float = 0.0, g: float = theory.G,
+                H: Optional[float] = None) -> TravelLoss:
+    """The planner's model of SPH's height loss over x metres (see DECAY_MODELS); ``H``, the wave
+    height, lets it say whether the measured runs cover the wave."""
+    return _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter, g, H)(dp)
 
 
-def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter=0.0, g=theory.G):
+def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter=0.0, g=theory.G, H=None):
     """dp -> TravelLoss for one wave, distance and numerics (the wave's k, L, cg found once)."""
     k = float(theory.wavenumber(T, h, g))
-    L = 2 * math.pi / k
     cg = float(theory.group_velocity(T, h, g))
-    model = DECAY_MODELS.get((round(float(coefh), 3), diffusion, float(velocity_filter) > 0.0))
-    d_ref, p, g_ref, q, finest, basis, scale = model if model is not None else \
-        (*DECAY_MODELS[(1.2, "fourtakas", False)][:5], None, "wavelength")
-    ref_length, ref_ratio = (h, DECAY_REF_DP_OVER_DEPTH) if scale == "depth" else (L, DECAY_REF_DP_OVER_L)
+    model = decay_model(coefh, diffusion, velocity_filter)
+    basis = None if model is None else model.basis
+    if model is None:
+        model = DECAY_MODELS[(1.2, "fourtakas", False)]
+    rms = model.rms_residual
     # the viscous rate 2 nu k^2 with nu = alpha h c0 / 8 is linear in dp: its value per metre of dp
     rate_per_dp = float(theory.viscous_decay_rate(T, h, alpha * coefh * math.sqrt(2.0) * coefsound
                                                   * math.sqrt(g * h) / 8.0, g))
+    L = 2 * math.pi / k
 
     def at(dp: float) -> TravelLoss:
-        s = (dp / ref_length) / ref_ratio
-        d = min(d_ref * s ** p, 0.999)
-        g_loss = min(g_ref * s ** q, 0.999)
-        numerical = (1.0 - g_loss) * (1.0 - d) ** (x / L)
+        numerical = model.ratio(dp, x, T, h, g)
+        s = (dp / h) / DECAY_REF_DP_OVER_DEPTH if model.scale == "depth" else (dp / L) / DECAY_REF_DP_OVER_L
+        d = min(max(model.d_ref * s ** model.p, model.d_floor), 0.999)
         viscous = math.exp(-rate_per_dp * dp * x / cg)
-        return TravelLoss(numerical * viscous, numerical, viscous, d, basis, finest)
+        outside = tuple(model.outside(dp, x, T, H, h)) if H is not None and basis is not None else ()
+        return TravelLoss(numerical * viscous, numerical, viscous, d, basis, model.finest_dp,
+                          rms if basis is not None else None, outside)
 
     return at
 
 
+#: where no dp meets the budget (the model's loss has a floor), the planner takes the coarsest dp whose
+#: loss is within this much of the floor's: finer would cost more and keep no more of the wave
+FLOOR_MARGIN = 0.002
+
+
 def dp_for_travel(x: float, T: float, h: float, budget: float = DECAY_BUDGET, **numerics) -> float:
-    """The coarsest dp whose modelled height loss over x is at most ``budget``."""
+    """The coarsest dp whose modelled height loss over x is at most ``budget``; where no dp meets it
+    (:func:`budget_reachable`), the coarsest within FLOOR_MARGIN of the loss at the finest dp."""
     loss = _travel_model(x, T, h, **numerics)
     lo, hi = 1e-5, schema.max_dp(h)
+    budget = max(budget, 1.0 - loss(lo).ratio + FLOOR_MARGIN)
     if 1.0 - loss(hi).ratio <= budget:
         return hi
     for _ in range(60):  # the loss grows with dp: bisect in log dp
@@ -440,6 +565,11 @@ def dp_for_travel(x: float, T: float, h: float, budget: float = DECAY_BUDGET, **
         else:
             hi = mid
     return lo
+
+
+def least_loss(x: float, T: float, h: float, **numerics) -> float:
+    """The modelled height loss over x at the finest dp: what no refinement can take below."""
+    return 1.0 - _travel_model(x, T, h, **numerics)(1e-5).ratio
 
 
 def estimate_particles(length: float, depth: float, dp: float, top: float, layers: int = 3,
@@ -580,9 +710,8 @@ def steady_rule(scene: Scene, wave: Optional[Wave], run_time: float) -> Decision
 
 
 def _travel_numerics(scene: Scene) -> dict:
-    """The numerics SPH's height loss with distance depends on: the scene's, else SPHConfig's defaults."""
-    return {k: v if (v := getattr(scene.numerics, k)) is not None else schema.default(k)
-            for k in ("coefh", "diffusion", "alpha", "coefsound", "velocity_filter")}
+    """The numerics SPH's height loss with distance depends on, as the scene's preset and keys give them."""
+    return {k: scene.numerics.value(k) for k in ("coefh", "diffusion", "alpha", "coefsound", "velocity_filter")}
 
 
 def resolution_rule(scene: Scene, dp: Optional[float], wave: Optional[Wave],
@@ -592,21 +721,44 @@ def resolution_rule(scene: Scene, dp: Optional[float], wave: Optional[Wave],
     h = scene.depth
     x_far = _farthest_probe(scene) if travel is None else travel
     limits = {f"depth/dp >= {DEPTH_PER_DP:g}": h / DEPTH_PER_DP}
-    if wave is not None:
-        limits[f"H/dp >= {WAVE_HEIGHT_PER_DP:g}"] = wave.H / WAVE_HEIGHT_PER_DP
+    notes = []
     if scene.obstacle is not None:
         gap = h - scene.obstacle.height
         limits[f"(water over the box {gap:g} m)/dp >= {OBSTACLE_GAP_PER_DP:g}"] = gap / OBSTACLE_GAP_PER_DP
     if wave is not None:
-        limits[f"height lost by {x_far:g} m <= {DECAY_BUDGET:.0%}"] = dp_for_travel(x_far, wave.T, h,
-                                                                                  **_travel_numerics(scene))
+        num = _travel_numerics(scene)
+        model = decay_model(num["coefh"], num["diffusion"], num["velocity_filter"])
+        where = f"the height lost by {x_far:g} m" + (" of window" if travel is not None else "")
+        dp_decay = dp_for_travel(x_far, wave.T, h, **num)
+        floor = least_loss(x_far, wave.T, h, **num)
+        if floor + FLOOR_MARGIN > DECAY_BUDGET / (2 if model is not None and model.measured and
+                                                  model.outside(dp_decay, x_far, wave.T, wave.H, h) else 1):
+            notes.append(f"no dp keeps the loss by {x_far:g} m within the budget: these numerics lose "
+                         f"{floor:.1%} there at any dp (their decay model's floor), so dp is the coarsest "
+                         f"within {FLOOR_MARGIN:.1%} of that")
+        if model is not None and model.measured:
+            # the measured model alone sizes dp where its runs cover the scene; elsewhere it is asked
+            # for half the loss (a margin for what it has not seen) rather than trusted as it is
+            outside = model.outside(dp_decay, x_far, wave.T, wave.H, h)
+            if outside:
+                dp_decay = dp_for_travel(x_far, wave.T, h, budget=DECAY_BUDGET / 2, **num)
+                limits[f"{where} <= {DECAY_BUDGET / 2:.1%} (half the {DECAY_BUDGET:.0%} budget: the decay "
+                       f"model's runs do not cover {', '.join(outside)})"] = dp_decay
+            else:
+                limits[f"{where} <= {DECAY_BUDGET:.0%} (the decay model of these numerics, inside its "
+                       "measured range)"] = dp_decay
+        else:
+            # numerics without measured runs keep the particles-per-height rule as well
+            limits[f"H/dp >= {WAVE_HEIGHT_PER_DP:g} (the numerics' decay has no measured range)"] = \
+                wave.H / WAVE_HEIGHT_PER_DP
+            limits[f"{where} <= {DECAY_BUDGET:.0%}"] = dp_decay
     rule, dp_target = min(limits.items(), key=lambda kv: kv[1])
     dp_target = _round_down(dp_target)
     explicit = dp if dp is not None else scene.numerics.dp
     if explicit is None:
         per_h = f"H/dp = {wave.H / dp_target:.1f}, " if wave is not None else ""
         return Decision(dp_target, [f"dp = {dp_target * 1e3:.3g} mm: the coarsest that meets {rule} "
-                                    f"({per_h}depth/dp = {h / dp_target:.0f})"])
+                                    f"({per_h}depth/dp = {h / dp_target:.0f})"], warnings=notes)
     dp_used = float(explicit)
     origin = "--dp" if dp is not None else "[numerics].dp of the scene"
     if dp_used > schema.max_dp(h):
@@ -643,16 +795,24 @@ def travel_rule(scene: Scene, dp_used: float, explicit: bool, wave: Optional[Wav
         return Decision(None)
     x_far = _farthest_probe(scene) if travel is None else travel
     num = _travel_numerics(scene)
-    travel = travel_loss(dp_used, x_far, wave.T, scene.depth, **num)
+    travel = travel_loss(dp_used, x_far, wave.T, scene.depth, H=wave.H, **num)
     extrapolated = (f", extrapolated to {dp_used * 1e3:.3g} mm" if dp_used < travel.finest_measured_dp * (1 - 1e-9)
-                    else "")
+                    and travel.uncertainty is None else "")
     measured = f"; decay {travel.basis}{extrapolated}" if travel.basis is not None else (
         f"; coefh {num['coefh']:g} with {num['diffusion']}{' and the velocity filter' if num['velocity_filter'] else ''}"
         " was not measured, the default numerics' decay is assumed")
-    d = Decision(travel, [f"expected SPH height at {x_far:g} m: {travel.ratio:.0%} of the linear tier's "
+    spread = ""
+    if travel.uncertainty is not None:
+        spread = f" +- {travel.uncertainty:.0%}" + (" (rms of its measured runs)" if not travel.outside else
+                                                    " inside its measured runs; outside them: "
+                                                    + ", ".join(travel.outside))
+    d = Decision(travel, [f"expected SPH height at {x_far:g} m: {travel.ratio:.1%}{spread} of the linear tier's "
                           f"(numerical decay {100 * travel.per_wavelength:.2g} % per wavelength over "
                           f"{x_far / wave.L:.3g} L: {travel.numerical:.0%}; artificial viscosity alpha "
                           f"{num['alpha']:g}: {travel.viscous:.0%}){measured}"])
+    if travel.outside:
+        d.warnings.append("the decay model's measured runs do not cover this scene (" + ", ".join(travel.outside)
+                          + "): its prediction is an extrapolation")
     if 1.0 - travel.ratio > DECAY_BUDGET and explicit:
         d.warnings.append(f"at dp = {dp_used * 1e3:.3g} mm the wave is expected to arrive at {x_far:g} m "
                           f"with {travel.ratio:.0%} of its height (the planner's budget: lose at most "

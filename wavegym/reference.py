@@ -17,9 +17,8 @@ from importlib import resources
 
 from .probes import ELEVATION, PRESSURE, Probe
 
-#: the paper's Table 3 numerics as a ``--numerics`` argument over the Kobe scenes' (which share its
-#: kernel, scheme, CFL, coefsound and delta): coefh 2, Molteni-Colagrossi diffusion, alpha 1e-4, nothing else
-PAPER_NUMERICS = "coefh=2,diffusion=molteni,alpha=1e-4,laminar_nu=0,velocity_filter=0,settle_coefh=0"
+#: the paper's Table 3 numerics as a ``--numerics`` argument (the "paper" preset of wavegym.numerics)
+PAPER_NUMERICS = "preset=paper"
 
 
 @dataclass(frozen=True)

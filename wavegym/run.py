@@ -30,6 +30,7 @@ from .outputs import (AnimationFrames, ProbeCSV, SnapshotSeries, animate, animat
                       make_summary, plot_probes, vtk_available, write_summary)
 from .scene import NoWaves
 from .theory import G
+from .throughput import record_from_run
 
 COMPLETED, INTERRUPTED, DIVERGED = "completed", "interrupted", "diverged"
 #: the files of a run's folder that a run writes, and replaces when it completes or gets further than
@@ -40,6 +41,9 @@ SNAPSHOT_FOLDER = "vtk"
 OWNED_SNAPSHOTS = ("particles_*.vtu", "particles_*.vtk", "particles.pvd")
 #: where a run writes while its folder holds an earlier run (see :func:`run_planned`)
 INCOMPLETE = "incomplete"
+#: a run keeps its measured throughput for the next plan only when it timed at least this many
+#: particle-steps after its first (compiling) chunk: a few seconds of a 2-core machine
+MIN_TIMED_PARTICLE_STEPS = 1e7
 
 
 def output_problem(out) -> Optional[str]:
@@ -459,6 +463,7 @@ class _Run:
                     events_due(model.time)
                     if first:  # the first chunk pays for compiling the kernels: keep it out of the rates
                         progress.restart(model.time, model.steps)
+                        rate_from = (time.perf_counter(), model.steps)
                         first = False
                     progress.update(model.time, model.steps)
                     # about a second of wall time per chunk (a live progress line, little overhead); the
@@ -468,6 +473,8 @@ class _Run:
                     if advanced > 0:
                         chunk = min(max(dt_out, advanced * 1.0 / max(spent, 1e-3)), 4 * chunk, plan.duration)
                 status = COMPLETED
+                if not first:
+                    self._measured_throughput(model, *rate_from)
             except KeyboardInterrupt as e:
                 status, self.signal = INTERRUPTED, signal_name(e)
                 self.interrupted_in = "settle" if model.time < 0 or not getattr(model, "settled", True) else "run"
@@ -541,6 +548,23 @@ class _Run:
                                diverged=diverged, model=self.plan.tier, extra=fields,
                                cpu_seconds=time.process_time() - self._cpu0)
         write_summary(self.work / "summary.json", summary)
+
+    def _measured_throughput(self, model, wall0: float, steps0: int) -> None:
+        """Keep what this SPH run on the CPU measured of the machine, in the benchmark's units, for the
+        next plan's cost (never over a benchmark's figure; runs too short to time are not kept)."""
+        plan = self.plan
+        steps = model.steps - steps0
+        wall = time.perf_counter() - wall0
+        if plan.tier != "sph" or plan.backend != "cpu" or not plan.est_steps or not plan.throughput:
+            return
+        if steps * model.n_particles < MIN_TIMED_PARTICLE_STEPS or wall <= 0:
+            return
+        # the plan's seconds per step at its throughput, against the seconds per step this run took
+        planned = plan.est_seconds / plan.est_steps
+        import numba
+
+        record_from_run("cpu", plan.throughput * planned / (wall / steps), numba.get_num_threads(),
+                        self.scene.name)
 
     def _plot(self, t, v, extra) -> Path:
         path = self.work / "probes.png"

@@ -88,16 +88,12 @@ dt = 0.02
 steady_cycles = 6
 
 [numerics]
+# the "wave" preset (docs/scenes.md) with a sound speed of 14 sqrt(g h): 0.7 of the preset's steps,
+# the density within 1 % (docs/notes/training-numerics.md), at the CFL of 0.25 its records were made at
+preset = "wave"
 dp = 0.02
 coefsound = 14.0
-alpha = 0.0
-laminar_nu = 1e-6
-# 1.56 times the neighbours of coefh 1.2, settled at 1.2 (hydrostatic within 2 %), and a fourth-order
-# velocity filter that holds the particle-scale motion down: 0.34 %/L instead of 4.5 %/L, still
-# water 0.08 dp a second (docs/notes/velocity-filter.md)
-coefh = 1.5
-settle_coefh = 1.2
-velocity_filter = 30.0
+cfl = 0.25
 """
 
 
@@ -186,19 +182,49 @@ class Output:
     duration: Optional[float] = None
 
 
+def _preset_name(self) -> str:
+    """The preset the scene's numerics start from (the default preset when it names none)."""
+    return self.preset if self.preset is not None else schema.DEFAULT_PRESET
+
+
+def _value(self, name: str):
+    """The value of a numerics key the solver takes as it is: the scene's, else its preset's."""
+    pinned = getattr(self, name)
+    if pinned is not None:
+        return pinned
+    value = schema.preset_value(self.preset_name, name)
+    if name == "settle_coefh" and value > self.value("coefh"):
+        return 0.0  # a preset's settle at a smaller smoothing length than the scene's own coefh: the run's
+    return value
+
+
+def _pinned(self) -> dict:
+    """The keys the scene sets itself on top of its preset."""
+    return {f.name: getattr(self, f.name) for f in schema.FIELDS if getattr(self, f.name) is not None}
+
+
 def _sph_overrides(self) -> dict:
-    """The keys SPHConfig takes as they are (dp and damping_length go through the planner)."""
-    return {f.name: getattr(self, f.name) for f in schema.FIELDS
-            if getattr(self, f.name) is not None and not f.planned}
+    """Every key SPHConfig takes as it is, as the scene's preset and own keys give it (dp and
+    damping_length go through the planner)."""
+    return {f.name: self.value(f.name) for f in schema.FIELDS if not f.planned}
 
 
-#: SPH numerics the scene pins, one field per key of :data:`wavegym.numerics.FIELDS`;
-#: ``None`` leaves the choice to the planner / SPHConfig's defaults
+def _numerics_dict(self) -> dict:
+    """What a record says of the numerics: the preset, the keys set on top of it, every value that ran."""
+    return {"preset": self.preset_name, "pinned": self.pinned(), "values": self.sph_overrides()}
+
+
+#: SPH numerics the scene asks for, one field per key of :data:`wavegym.numerics.FIELDS` plus the preset
+#: they start from; ``None`` leaves a key to the preset (or, for dp and damping_length, to the planner)
 Numerics = dataclasses.make_dataclass(
-    "Numerics", [(f.name, Optional[str if f.choices else float], None) for f in schema.FIELDS],
-    frozen=True, namespace={"sph_overrides": _sph_overrides, "__module__": __name__,
-                            "__doc__": "The SPH numerics a scene pins (see wavegym.numerics.FIELDS); "
-                                       "None leaves a key to the planner or SPHConfig's default."})
+    "Numerics", [("preset", Optional[str], None)]
+    + [(f.name, Optional[str if f.choices else float], None) for f in schema.FIELDS],
+    frozen=True, namespace={"sph_overrides": _sph_overrides, "value": _value, "pinned": _pinned,
+                            "preset_name": property(_preset_name), "as_record": _numerics_dict,
+                            "__module__": __name__,
+                            "__doc__": "The SPH numerics a scene asks for: a preset (wavegym.numerics.PRESETS) "
+                                       "and keys on top of it (wavegym.numerics.FIELDS); None leaves a key to "
+                                       "the preset, or dp and damping_length to the planner."})
 
 
 @dataclass(frozen=True)
@@ -290,7 +316,7 @@ class Scene:
             "obstacle": None if self.obstacle is None else asdict(self.obstacle),
             "waves": waves,
             "output": asdict(self.output),
-            "numerics": {k: v for k, v in asdict(self.numerics).items() if v is not None},
+            "numerics": self.numerics.as_record(),
         }
 
 
@@ -645,6 +671,7 @@ def _read_output(t: _Table) -> Output:
 def read_numerics(source: str, data: Any, tank: Tank) -> Numerics:
     """A [numerics] table (``data``, from ``source``) checked against the schema and the tank."""
     t = _Table(source, "[numerics]", data, NUMERICS_KEYS)
+    preset = t.string("preset", None, choices=schema.PRESET_NAMES)
     values = {}
     for f in schema.FIELDS:
         if f.choices is not None:
@@ -656,8 +683,7 @@ def read_numerics(source: str, data: Any, tank: Tank) -> Numerics:
         problem = schema.dp_problem(dp, tank.depth)
         if problem is not None:
             t.fail("dp", problem)
-    def value(name):
-        return values[name] if values[name] is not None else schema.BY_NAME[name].default
+    value = Numerics(preset=preset, **values).value
 
     settle_coefh, coefh = value("settle_coefh"), value("coefh")
     if settle_coefh and not 0.5 <= settle_coefh <= coefh:
@@ -672,7 +698,7 @@ def read_numerics(source: str, data: Any, tank: Tank) -> Numerics:
         if tank.far_wall_reflections and damping_length > 0:
             t.fail("damping_length", "must be 0 when [tank].far_wall_reflections = true (the far wall reflects)")
     t.done()
-    return Numerics(**values)
+    return Numerics(preset=preset, **values)
 
 
 # --- finding scenes ------------------------------------------------------------------------

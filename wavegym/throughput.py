@@ -30,11 +30,17 @@ def path() -> Path:
     return cache_dir() / "throughput.json"
 
 
-def record(backend: str, particle_steps_per_s: float, threads: int, where: Optional[Path] = None) -> Path:
-    """Store a backend's figure, keeping the other backends' (atomically: temporary file, then rename)."""
+#: what measured a figure: the benchmark, or a run (whose figure never replaces the benchmark's)
+BENCH_SOURCE = "wavegym bench"
+
+
+def record(backend: str, particle_steps_per_s: float, threads: int, where: Optional[Path] = None,
+           source: str = BENCH_SOURCE) -> Path:
+    """Store a backend's figure, keeping the other backends' (atomically: temporary file, then rename).
+    ``source`` says what measured it (``wavegym bench``, or the run of a scene)."""
     f = path() if where is None else Path(where)
     entry = {KEY: float(particle_steps_per_s), "backend": backend, "threads": int(threads),
-             "measured": time.strftime("%Y-%m-%dT%H:%M:%S")}
+             "measured": time.strftime("%Y-%m-%dT%H:%M:%S"), "source": source}
     try:
         data = json.loads(f.read_text(encoding="utf-8"))
         data = data if isinstance(data, dict) else {}
@@ -55,6 +61,13 @@ def read(backend: str, where: Optional[Path] = None) -> Optional[float]:
 
     Raises ValueError (saying what is wrong) for a file that is not what :func:`record` writes.
     """
+    entry = read_entry(backend, where)
+    return None if entry is None else entry[0]
+
+
+def read_entry(backend: str, where: Optional[Path] = None) -> Optional[tuple[float, str]]:
+    """(particle-steps/s, what measured it) of ``backend``; None if none is recorded.  ValueError as
+    :func:`read`."""
     f = path() if where is None else Path(where)
     if not f.is_file():
         return None
@@ -77,4 +90,19 @@ def read(backend: str, where: Optional[Path] = None) -> Optional[float]:
     value = entry.get(KEY) if isinstance(entry, dict) else None
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{KEY} must be a positive number, got {value!r}")
-    return float(value)
+    source = entry.get("source", BENCH_SOURCE)
+    return float(value), source if isinstance(source, str) else BENCH_SOURCE
+
+
+def record_from_run(backend: str, particle_steps_per_s: float, threads: int, scene: str,
+                    where: Optional[Path] = None) -> bool:
+    """Keep a run's measured figure where no benchmark has measured this backend (a benchmark's figure
+    stays); True when it was kept."""
+    try:
+        entry = read_entry(backend, where)
+    except ValueError:
+        entry = None
+    if entry is not None and entry[1] == BENCH_SOURCE:
+        return False
+    record(backend, particle_steps_per_s, threads, where, source=f"the run of scene {scene!r}")
+    return True

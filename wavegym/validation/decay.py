@@ -376,6 +376,14 @@ def sph_config(case: DecayCase, dp: float, lay: Layout, numerics: dict):
     if unknown:
         raise ValueError(f"--numerics: unknown key {unknown[0]!r}; one of "
                          f"{', '.join(k for k in schema.KEYS if k not in ('dp', 'damping_length'))}")
+    numerics = dict(numerics)
+    # the benchmark compares numerics against the solver's plain field defaults; a preset named sets its keys
+    preset = numerics.pop("preset", None)
+    if preset is not None:
+        problem = schema.preset_problem(preset)
+        if problem is not None:
+            raise ValueError(f"--numerics: preset {problem}")
+        numerics = {**schema.PRESETS[preset], **numerics}
     return SPHConfig(length=lay.length, depth=case.depth, dp=dp, damping_length=lay.damping_length,
                      probes=probes_for(lay, case.depth, dp), output_dt=case.period / 50.0, **numerics)
 
