@@ -223,6 +223,14 @@ def test_run_sph_on_the_tiny_tank(tmp_path, capsys):
     if vtk_available() is None:  # ParaView snapshots: .vtu files and the .pvd collection of their times
         assert [t for t, _ in read_series(tmp_path / "vtk" / "particles.pvd")] == pytest.approx([0.0, 0.2, 0.4])
         assert len(list((tmp_path / "vtk").glob("particles_*.vtu"))) == 3
+    # the run timed this machine: the next plan prices its cost at that, and says so
+    from wavegym.throughput import read_entry
+
+    measured, source = read_entry("cpu")
+    assert source == "the run of scene 'tiny'" and 1e4 < measured < 1e9
+    again = plan(load_scene("tiny"))
+    assert again.throughput == measured and "measured on this machine by the run of scene 'tiny'" in \
+        again.throughput_source
     print(f"sph tiny run: {time.perf_counter() - start:.1f} s")
 
 

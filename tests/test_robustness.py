@@ -420,9 +420,7 @@ def test_a_rerun_removes_the_outputs_it_does_not_write_again(tmp_path, capsys):
 def predicted_density_variation(scene, numerics=None) -> float:
     """|rho/rho0 - 1| the weakly compressible model predicts at the bottom under a crest:
     (rho g (h + a)) / (rho0 c0^2) = (1 + a/h) / coefsound^2 (a: the wave's crest, H/2)."""
-    from wavegym.numerics import default
-
-    c = scene.numerics.coefsound if scene.numerics.coefsound is not None else default("coefsound")
+    c = scene.numerics.value("coefsound")
     wave = scene.wave_character()
     a = 0.5 * wave.height if wave is not None else 0.0
     return (1.0 + a / scene.depth) / c ** 2
@@ -640,7 +638,7 @@ def test_help_gives_examples_and_the_exit_codes(capsys):
 
 
 def test_run_takes_numerics_as_the_scene_docs_say(tmp_path, capsys):
-    doubled = 2 * load_scene("tiny").numerics.coefsound
+    doubled = 2 * load_scene("tiny").numerics.value("coefsound")
     code, out, err = run_cli(capsys, "plan", "tiny", "--model", "sph", "--numerics", f"coefsound={doubled:g}", "--json")
     assert code == 0
     fine = json.loads(out)

@@ -97,7 +97,8 @@ def test_numerics_override():
     assert T.spec_key(a)[0] != T.spec_key(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04))[0]
     sc = T.build_scene(a)
     assert (sc.numerics.coefh, sc.numerics.diffusion) == (1.2, "fourtakas")
-    assert sc.numerics.velocity_filter == 30.0 and sc.numerics.cfl == 0.3  # the scene's other numerics are kept
+    # the scene's other numerics (its preset's) are kept
+    assert sc.numerics.value("velocity_filter") == 30.0 and sc.numerics.value("cfl") == 0.3
     assert T.group_label(dict(tier="sph", dp=0.04, spec=a.to_dict())) == "sph dp=40 mm coefh1.2-fourtakas"
     ran = {"coefh": 1.5, "diffusion": "fourtakas", "velocity_filter": 30.0}
     assert T.group_label(dict(tier="sph", dp=0.027, scene_numerics=ran)) == "sph dp=27 mm coefh1.5-fourtakas-filter"

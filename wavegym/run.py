@@ -42,8 +42,8 @@ OWNED_SNAPSHOTS = ("particles_*.vtu", "particles_*.vtk", "particles.pvd")
 #: where a run writes while its folder holds an earlier run (see :func:`run_planned`)
 INCOMPLETE = "incomplete"
 #: a run keeps its measured throughput for the next plan only when it timed at least this many
-#: particle-steps after its first (compiling) chunk: a few seconds of a 2-core machine
-MIN_TIMED_PARTICLE_STEPS = 1e7
+#: particle-steps after its first (compiling) chunk: a second or two of a 2-core machine
+MIN_TIMED_PARTICLE_STEPS = 2e6
 
 
 def output_problem(out) -> Optional[str]:

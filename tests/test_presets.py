@@ -1,0 +1,154 @@
+"""Numerics presets: every scene gets the validated wave numerics unless it names another preset, a
+scene's keys go on top of its preset, and the planner sizes dp from the preset's measured decay model
+(coarser than the particles-per-height rule) inside that model's measured range and says when it is
+outside it."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from wavegym import numerics
+from wavegym import plan as planmod
+from wavegym.errors import SceneError
+from wavegym.plan import plan
+from wavegym.scene import load_scene, parse_scene
+from wavegym.throughput import record, record_from_run
+from wavegym.validation.table5 import parse_numerics, with_numerics
+
+HELDOUT = Path(__file__).resolve().parent.parent / "configs" / "heldout"
+
+#: a user's first scene: no [numerics] table at all
+USER = """
+[scene]
+name = "mine"
+[tank]
+length = 20.0
+depth = 0.6
+[piston]
+stroke_limit = 0.2
+velocity_limit = 0.5
+acceleration_limit = 3.0
+[[probes]]
+name = "g1"
+kind = "elevation"
+x = 3.0
+[[probes]]
+name = "g2"
+kind = "elevation"
+x = 4.5
+[[probes]]
+name = "p"
+kind = "pressure"
+x = 4.5
+z = 0.0
+[waves]
+type = "regular"
+period = 1.5
+amplitude = 0.025
+"""
+
+
+def _values(preset: str) -> dict:
+    return {f.name: numerics.preset_value(preset, f.name) for f in numerics.FIELDS if not f.planned}
+
+
+def test_a_scene_without_numerics_gets_the_wave_preset_and_its_plan_runs_it():
+    scene = parse_scene(USER)
+    assert scene.numerics.preset_name == numerics.DEFAULT_PRESET == "wave"
+    assert scene.numerics.sph_overrides() == _values("wave")
+    cfg = plan(scene, model="sph").sph_config
+    # the validated set: coefh 1.5 settled at 1.2, the filter, no artificial viscosity, laminar water
+    assert (cfg.coefh, cfg.settle_coefh, cfg.velocity_filter, cfg.alpha, cfg.laminar_nu, cfg.diffusion, cfg.cfl) == \
+        (1.5, 1.2, 30.0, 0.0, 1e-6, "fourtakas", 0.3)
+    record = scene.to_dict()["numerics"]
+    assert record["preset"] == "wave" and record["pinned"] == {} and record["values"]["velocity_filter"] == 30.0
+
+
+def test_the_paper_preset_is_the_papers_table_3_and_keys_go_on_top_of_a_preset():
+    paper = parse_scene(USER + '[numerics]\npreset = "paper"\n')
+    cfg = plan(paper, model="sph").sph_config
+    # Wendland, symplectic, alpha 1e-4, coefsound 20, coefh 2, CFL 0.3, delta-SPH 0.1 (Molteni-Colagrossi)
+    assert (cfg.coefh, cfg.diffusion, cfg.alpha, cfg.coefsound, cfg.cfl, cfg.delta, cfg.scheme) == \
+        (2.0, "molteni", 1e-4, 20.0, 0.3, 0.1, "symplectic")
+    assert (cfg.velocity_filter, cfg.laminar_nu, cfg.settle_coefh) == (0.0, 0.0, 0.0)
+    over = parse_scene(USER + '[numerics]\npreset = "paper"\ncoefh = 1.8\n')
+    assert over.numerics.value("coefh") == 1.8 and over.numerics.value("diffusion") == "molteni"
+    assert over.to_dict()["numerics"]["pinned"] == {"coefh": 1.8}
+    # --numerics: a preset over a shipped scene's, with a key on top
+    kobe = with_numerics(load_scene("kobe_T1.15_A16.5_h0.40"), dict(parse_numerics("preset=paper,alpha=0.001")))
+    assert kobe.numerics.sph_overrides() == {**_values("paper"), "alpha": 0.001}
+    # a preset's settle at coefh 1.2 is no settle where a scene's own coefh is smaller: the run's coefh
+    small = parse_scene(USER + "[numerics]\ncoefh = 1.0\n")
+    assert small.numerics.value("settle_coefh") == 0.0
+
+
+def test_a_misspelt_preset_is_one_line_with_a_did_you_mean():
+    with pytest.raises(SceneError) as e:
+        parse_scene(USER + '[numerics]\npreset = "wav"\n', source="mine.toml")
+    msg = str(e.value)
+    assert msg.startswith("mine.toml: [numerics].preset must be one of 'wave', 'paper', 'plain'")
+    assert "did you mean 'wave'?" in msg and "\n" not in msg
+    with pytest.raises(SceneError, match="did you mean 'paper'"):
+        with_numerics(parse_scene(USER), {"preset": "papr"})
+
+
+def test_the_shipped_scenes_name_a_preset_and_keep_the_values_their_records_were_made_with():
+    for name in ("kobe_T1.15_A50.5_h0.40", "kobe_obstacle_T1.15_A50.5_h0.60"):
+        n = load_scene(name).numerics
+        assert n.preset == "wave" and n.pinned() == {}
+    train, default = load_scene("training").numerics, load_scene("default").numerics
+    assert train.pinned() == default.pinned() == {"dp": 0.02, "coefsound": 14.0, "cfl": 0.25}
+    assert load_scene("tiny").numerics.preset == "plain"
+
+
+def test_the_planner_takes_the_coarser_dp_its_decay_model_allows_for_a_users_scene(tmp_path, monkeypatch):
+    """The user's scene: the H/dp >= 10 rule asked for 6 mm (155,000 particles, hours); the wave preset's
+    decay model, inside its measured range (kh 1.26, H/dp 2, 1.5 L), lets depth/dp >= 20 set 30 mm and
+    expects at least 95 % of the linear height at both gauges, in minutes at the shipped throughput."""
+    monkeypatch.setenv("WAVEGYM_CACHE", str(tmp_path))
+    p = plan(parse_scene(USER), model="sph")
+    assert 0.015 <= p.dp == pytest.approx(0.03)
+    assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT and p.est_seconds <= 1800
+    text = p.describe()
+    assert "depth/dp >= 20" in text and "H/dp >= 10" not in text
+    for x in (3.0, 4.5):
+        loss = planmod.travel_loss(p.dp, x, 1.5, 0.6, coefh=1.5, diffusion="fourtakas", alpha=0.0, coefsound=20.0,
+                                   velocity_filter=30.0, H=p.wave_height)
+        assert loss.ratio >= 0.95 and loss.outside == ()
+    assert "+- 2% (rms of its measured runs)" in text
+    # without a measured range (the plain numerics) the particles-per-height rule holds: six times finer
+    plain = plan(parse_scene(USER + '[numerics]\npreset = "plain"\n'), model="sph")
+    assert plain.dp == pytest.approx(0.006) and "H/dp >= 10" in plain.describe()
+
+
+def test_outside_the_measured_range_the_planner_halves_the_budget_and_says_so():
+    deep = load_scene(str(HELDOUT / "deep_T0.7_h0.35.toml"))
+    p = plan(deep, model="sph")
+    text = p.describe()
+    assert "half the 5% budget" in text and "kh 2.89 > 1.38 measured" in text
+    assert any("its prediction is an extrapolation" in w for w in p.warnings)
+    # the same scene in water of a depth the model has seen plans with the whole budget
+    model = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
+    assert model.outside(0.02, 1.5, 1.15, 0.05, 0.4) == []
+
+
+def test_the_decay_model_meets_its_stated_uncertainty_on_its_measured_runs():
+    model = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
+    residuals = [e for *_, e in model.residuals()]
+    assert len(residuals) >= 30
+    assert model.rms_residual <= 0.021 and max(abs(e) for e in residuals) <= 0.045
+    lo, hi = model.ranges()["kh"]
+    assert (round(lo, 2), round(hi, 2)) == (0.70, 1.38)
+
+
+def test_a_run_measured_throughput_prices_the_next_plan_but_never_replaces_the_benchmarks(tmp_path, monkeypatch):
+    monkeypatch.setenv("WAVEGYM_CACHE", str(tmp_path))
+    assert record_from_run("cpu", 3.0e6, 2, "mine")
+    p = plan(parse_scene(USER), model="sph")
+    assert p.throughput == 3.0e6 and "measured on this machine by the run of scene 'mine'" in p.throughput_source
+    record("cpu", 5.0e6, 2)
+    assert not record_from_run("cpu", 1.0e6, 2, "mine")
+    data = json.loads((tmp_path / "throughput.json").read_text())
+    assert data["particle_steps_per_s"] == 5.0e6 and data["source"] == "wavegym bench"
