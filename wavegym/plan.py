@@ -729,29 +729,30 @@ def resolution_rule(scene: Scene, dp: Optional[float], wave: Optional[Wave],
         num = _travel_numerics(scene)
         model = decay_model(num["coefh"], num["diffusion"], num["velocity_filter"])
         where = f"the height lost by {x_far:g} m" + (" of window" if travel is not None else "")
-        dp_decay = dp_for_travel(x_far, wave.T, h, **num)
+        measured = model is not None and bool(model.measured)
+        # the measured model alone sizes dp where its runs cover the scene; elsewhere it is asked for half
+        # the loss (a margin for what it has not seen) rather than trusted as it is
+        outside = model.outside(dp_for_travel(x_far, wave.T, h, **num), x_far, wave.T, wave.H, h) if measured else []
+        budget = DECAY_BUDGET / 2 if outside else DECAY_BUDGET
+        dp_decay = dp_for_travel(x_far, wave.T, h, budget=budget, **num)
         floor = least_loss(x_far, wave.T, h, **num)
-        if floor + FLOOR_MARGIN > DECAY_BUDGET / (2 if model is not None and model.measured and
-                                                  model.outside(dp_decay, x_far, wave.T, wave.H, h) else 1):
-            notes.append(f"no dp keeps the loss by {x_far:g} m within the budget: these numerics lose "
+        if floor + FLOOR_MARGIN > budget:
+            notes.append(f"no dp keeps the loss by {x_far:g} m within {budget:.1%}: these numerics lose "
                          f"{floor:.1%} there at any dp (their decay model's floor), so dp is the coarsest "
                          f"within {FLOOR_MARGIN:.1%} of that")
-        if model is not None and model.measured:
-            # the measured model alone sizes dp where its runs cover the scene; elsewhere it is asked
-            # for half the loss (a margin for what it has not seen) rather than trusted as it is
-            outside = model.outside(dp_decay, x_far, wave.T, wave.H, h)
-            if outside:
-                dp_decay = dp_for_travel(x_far, wave.T, h, budget=DECAY_BUDGET / 2, **num)
-                limits[f"{where} <= {DECAY_BUDGET / 2:.1%} (half the {DECAY_BUDGET:.0%} budget: the decay "
-                       f"model's runs do not cover {', '.join(outside)})"] = dp_decay
-            else:
-                limits[f"{where} <= {DECAY_BUDGET:.0%} (the decay model of these numerics, inside its "
-                       "measured range)"] = dp_decay
+            target = f"{where} within {FLOOR_MARGIN:.1%} of the least these numerics allow ({floor:.1%})"
+        else:
+            target = f"{where} <= {budget:.1%}"
+        if outside:
+            limits[f"{target} (half the {DECAY_BUDGET:.0%} budget: the decay model's runs do not cover "
+                   f"{', '.join(outside)})"] = dp_decay
+        elif measured:
+            limits[f"{target} (the decay model of these numerics, inside its measured range)"] = dp_decay
         else:
             # numerics without measured runs keep the particles-per-height rule as well
             limits[f"H/dp >= {WAVE_HEIGHT_PER_DP:g} (the numerics' decay has no measured range)"] = \
                 wave.H / WAVE_HEIGHT_PER_DP
-            limits[f"{where} <= {DECAY_BUDGET:.0%}"] = dp_decay
+            limits[target] = dp_decay
     rule, dp_target = min(limits.items(), key=lambda kv: kv[1])
     dp_target = _round_down(dp_target)
     explicit = dp if dp is not None else scene.numerics.dp

@@ -539,6 +539,9 @@ class _Run:
                                      "simulated_time": float(t[-1]) if len(t) else 0.0}
         if hasattr(model, "config"):
             fields["particles_actual"] = model.n_particles
+        if hasattr(model, "max_density_variation"):  # what the weak compressibility reached, and what it said
+            fields["max_density_variation"] = float(model.max_density_variation)
+            fields["solver_warnings"] = list(getattr(model, "warnings", []))
         fields["probe_models"] = self.plan.probe_models
         if self.plan.window is not None:
             fields["window"] = {**self.plan.window.to_dict(), "sph_start": getattr(model, "sph_start", None)}

@@ -181,6 +181,18 @@ def configure(p: argparse.ArgumentParser) -> None:
     tm.add_argument("--out", type=Path, default=DEFAULT_OUT, help="the table5 output folder to read and write")
     tm.add_argument("--figure", type=Path, default=None)
 
+    ho = sub.add_parser("heldout", help="scenes no model was fitted on, run as planned: predicted vs measured height",
+                        description="Plans each scene on the SPH tier, runs it as planned into <out>/<scene>/ (a "
+                                    "completed run of the same dp is kept: the study resumes), then tables each "
+                                    "gauge's height against the linear tier's and the planner's prediction, the bed "
+                                    "sensor against its own wave, CPU seconds against the plan (heldout.md, "
+                                    "heldout.json).")
+    ho.add_argument("scenes", nargs="*", type=Path,
+                    help="scene files (default: configs/heldout/*.toml of a source checkout)")
+    ho.add_argument("--out", type=Path, default=DEFAULT_OUT / "heldout",
+                    help=f"output folder (default {DEFAULT_OUT / 'heldout'})")
+    ho.add_argument("--report", action="store_true", help="only analyse the completed runs under --out")
+
     bc = sub.add_parser("bench-chart", help="particle-steps/s against particle count from `wavegym bench --json`",
                         description="Reads one or more JSON files written by the benchmark's --json/--out.")
     bc.add_argument("bench_json", nargs="+", type=Path)
@@ -191,13 +203,42 @@ def run(args: argparse.Namespace) -> int:
     what = getattr(args, "validate_command", None)
     if what is None:
         print("wavegym validate: choose one of table5, report, convergence, hydrostatic, checks, chart, bench-chart, "
-              "obstacle, obstacle-tiers, tier-map, decay, window "
+              "obstacle, obstacle-tiers, tier-map, decay, window, heldout "
               "(wavegym validate -h)", file=sys.stderr)
         return 2
     return {"table5": _table5, "report": _report, "convergence": _convergence, "hydrostatic": _hydrostatic,
             "checks": _checks, "chart": _chart,
             "bench-chart": _bench_chart, "obstacle": _obstacle, "obstacle-tiers": _obstacle_tiers,
-            "tier-map": _tier_map, "decay": _decay, "window": _window}[what](args)
+            "tier-map": _tier_map, "decay": _decay, "window": _window, "heldout": _heldout}[what](args)
+
+
+def _heldout(args) -> int:
+    from ..errors import SceneError
+    from . import heldout as H
+
+    scenes = list(args.scenes)
+    if not scenes:
+        folder = H.shipped_heldout_dir()
+        if folder is None:
+            raise SceneError("validate heldout: name the scene files (this install has no configs/heldout)")
+        scenes = sorted(folder.glob("*.toml"))
+    for path in scenes:
+        if not Path(path).is_file():
+            raise SceneError(f"validate heldout: {path}: no such scene file")
+    results = []
+    for path in scenes:
+        from ..scene import load_scene
+
+        folder = Path(args.out) / load_scene(str(path)).name
+        if not args.report:
+            H.run_scene(path, args.out, log=_log)
+        try:
+            results.append(H.analyse(path, folder))
+        except ValueError as e:
+            _log(f"{path}: {e}")
+    md = H.report(results, args.out)
+    _log(md.read_text(encoding="utf-8"))
+    return 0
 
 
 def _log(msg: str) -> None:
