@@ -145,16 +145,19 @@ def report(results: list, out: Path) -> Path:
                          f"{g['predicted']:.3f} | {g['measured']:.3f} | {g['measured'] - g['predicted']:+.3f} | "
                          f"{', '.join(g['outside']) or '-'} |")
     lines += ["", "Bed pressure sensor: its first harmonic against rho g a1 / cosh kh with the gauge's own a1 at "
-              "the same x; CPU seconds of the run (settle included) against the plan's estimate:", "",
-              "| scene | sensor | first harmonic (Pa) | implied (Pa) | ratio | particles | CPU s | plan's estimate (s) |",
-              "|---|---|---|---|---|---|---|---|"]
+              "the same x; the run's wall and CPU seconds (settle included) against the plan's estimate of the wall "
+              "time at its throughput:", "",
+              "| scene | sensor | first harmonic (Pa) | implied (Pa) | ratio | particles | wall s | CPU s | "
+              "plan's estimate (s) | at particle-steps/s |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         for s in r["sensors"] or [{"probe": "-", "first_harmonic_pa": float("nan"), "implied_pa": float("nan"),
                                    "ratio": float("nan")}]:
-            cpu = r["cpu_seconds"]
+            cpu, wall = r["cpu_seconds"], r["wall_seconds"]
             lines.append(f"| {r['scene']} | {s['probe']} | {s['first_harmonic_pa']:.1f} | {s['implied_pa']:.1f} | "
-                         f"{s['ratio']:.3f} | {r['particles'] or 0:,} | {cpu if cpu is None else round(cpu)} | "
-                         f"{r['estimated_seconds']:.0f} |")
+                         f"{s['ratio']:.3f} | {r['particles'] or 0:,} | {wall if wall is None else round(wall)} | "
+                         f"{cpu if cpu is None else round(cpu)} | {r['estimated_seconds']:.0f} | "
+                         f"{r['throughput']:.2g} |")
     res = [g["measured"] - g["predicted"] for r in results for g in r["gauges"]]
     if res:
         lines += ["", f"Over {len(res)} gauges: measured - predicted rms {math.sqrt(np.mean(np.square(res))):.3f}, "
