@@ -79,7 +79,7 @@ def test_cfl_too_large_blows_up_and_is_stopped_without_nan():
     default 0.25 stays within it until the front hits the far wall), and the run
     is stopped with SimulationDiverged before 0.4 s."""
     tank = _dam(cfl=1.0)
-    with pytest.warns(RuntimeWarning, match="beyond the 1 %"):
+    with pytest.warns(RuntimeWarning, match="more than the 1 % of weak compressibility beyond the still water's"):
         tank.advance(0.1)
     assert tank.max_density_variation > 0.01
     with pytest.raises(SimulationDiverged) as e:
@@ -104,7 +104,7 @@ def test_coefsound_too_small_is_reported():
         tank.advance(0.1)
     # hydrostatics alone compresses the water by 1/coefsound^2 = 11 % at the bottom
     assert tank.max_density_variation > 0.1
-    assert len(tank.warnings) == 1 and "beyond the 1 %" in tank.warnings[0]
+    assert len(tank.warnings) == 1 and "still water's own compression at the bed (8.6 %)" in tank.warnings[0]
     # no NaN and no divergence: it runs, it just is not weakly compressible
     assert np.all(np.isfinite(tank.samples()[1]))
     # the next episode reports it again in tank.warnings, without a second RuntimeWarning
@@ -120,6 +120,30 @@ def test_coefsound_too_small_is_reported():
         warnings.simplefilter("error", RuntimeWarning)
         good.advance(0.1)
     assert good.max_density_variation < COMPRESSIBILITY_WARNING and good.warnings == []
+
+
+def test_random_strokes_within_the_limits_do_not_warn_and_the_bed_pressure_is_hydrostatic():
+    """Gymnasium-style random actions inside the actuator's limits on the tiny tank took the density
+    1.0-1.4 % off rho0, which the old 1 % rule called untrustworthy; 0.5 % of it is the still water's own
+    compression at the bed (1/coefsound^2 at coefsound 14), which the equation of state carries exactly.
+    The bed sensor's mean over the episode is rho g h within 2 % and no warning is given."""
+    import gymnasium as gym
+
+    import wavegym  # noqa: F401 (registers WaveTank-v0)
+
+    env = gym.make("WaveTank-v0", scene="tiny", model="sph")
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    bed = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        for _ in range(30):
+            obs, *_ = env.step(env.action_space.sample())
+            bed.append(env.unwrapped.model.read_probes()[1])
+    tank = env.unwrapped.model
+    assert 0.009 < tank.max_density_variation < COMPRESSIBILITY_WARNING + 1.0 / 14.0 ** 2
+    assert tank.warnings == []
+    assert np.mean(bed) == pytest.approx(1000.0 * 9.81 * 0.1, rel=0.02)
 
 
 def test_coefsound_too_small_degrades_the_dam_break():

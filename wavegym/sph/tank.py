@@ -33,8 +33,9 @@ from .state import DIFFUSION_CODES, FLUID, NO_DIFFUSION, Constants, Grid
 from .stepping import (DENSITY, DT_COLLAPSE, HERMITE, HERMITE_DT, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, QUADRATIC,
                        LoopConstants, PistonTable)
 
-#: |rho/rho0 - 1| beyond this breaks the weakly compressible assumption (the
-#: usual 1 % rule: coefsound too small, or a violent impact); the tank then
+#: |rho/rho0 - 1| beyond the still water's own compression at the bed (g depth / c0^2, which the
+#: equation of state carries exactly) by more than this breaks the weakly compressible assumption
+#: (the usual 1 %, a Mach number of 0.1: coefsound too small, or a violent impact); the tank then
 #: keeps a message in ``SPHTank.warnings`` (per run) and warns (once per tank)
 COMPRESSIBILITY_WARNING = 0.01
 #: a pressure sensor on a bed (the bottom or an obstacle's top) is read this many dp into the
@@ -562,12 +563,20 @@ class SPHTank(WaveModel):
     def _sample(self) -> None:
         self.recorder.append(self.recorder.n * self.output_dt, self.read_probes())
         self.leaked = self.solver.leaked(self._piston_x, self.config.length)
-        if self.max_density_variation > COMPRESSIBILITY_WARNING and not self.warnings:
-            cfg = self.config
+        cfg = self.config
+        # the still water's compression at the bed, from the equation of state: 1/coefsound^2 to first order
+        hydrostatic = (1.0 + cfg.gamma * cfg.gravity * cfg.depth / cfg.c0 ** 2) ** (1.0 / cfg.gamma) - 1.0
+        # the still water's own compression must be small (it lowers the surface by about h g h / 2 c0^2), and
+        # what the flow adds to it as well
+        too_stiff = hydrostatic > COMPRESSIBILITY_WARNING
+        if (too_stiff or self.max_density_variation > COMPRESSIBILITY_WARNING + hydrostatic) and not self.warnings:
+            what = (f"the still water's own compression at the bed ({100 * hydrostatic:.2g} %) is beyond the "
+                    f"{100 * COMPRESSIBILITY_WARNING:.0f} % of weak compressibility" if too_stiff else
+                    f"more than the {100 * COMPRESSIBILITY_WARNING:.0f} % of weak compressibility beyond the still "
+                    f"water's {100 * hydrostatic:.2g} % at the bed")
             msg = (f"density deviated {100 * self.max_density_variation:.1f} % from rho0 (by t = {self._t:.3f} s), "
-                   f"beyond the {100 * COMPRESSIBILITY_WARNING:.0f} % of weak compressibility: pressures are "
-                   f"not trustworthy; raise coefsound (now {cfg.coefsound:g}; hydrostatics alone gives "
-                   f"{100 / cfg.coefsound ** 2:.2g} %) or lower cfl (now {cfg.cfl:g})")
+                   f"{what}: pressures are not trustworthy; raise coefsound (now {cfg.coefsound:g}) or lower cfl "
+                   f"(now {cfg.cfl:g})")
             self.warnings.append(msg)
             if not self._warned:  # an environment resetting a thousand times says it once
                 self._warned = True
