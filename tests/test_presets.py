@@ -118,6 +118,7 @@ def test_the_planner_takes_the_coarser_dp_its_decay_model_allows_for_a_users_sce
                                    velocity_filter=30.0, H=p.wave_height)
         assert loss.ratio >= 0.95 and loss.outside == ()
     assert "+- 2% (rms of its measured runs)" in text
+    assert "expected SPH height at each gauge: g1 (3 m) 97.6%, g2 (4.5 m) 97.1%" in text
     # without a measured range (the plain numerics) the particles-per-height rule holds: six times finer
     plain = plan(parse_scene(USER + '[numerics]\npreset = "plain"\n'), model="sph")
     assert plain.dp == pytest.approx(0.006) and "H/dp >= 10" in plain.describe()

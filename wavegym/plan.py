@@ -796,6 +796,7 @@ def travel_rule(scene: Scene, dp_used: float, explicit: bool, wave: Optional[Wav
         return Decision(None)
     x_far = _farthest_probe(scene) if travel is None else travel
     num = _travel_numerics(scene)
+    travel_given = travel
     travel = travel_loss(dp_used, x_far, wave.T, scene.depth, H=wave.H, **num)
     extrapolated = (f", extrapolated to {dp_used * 1e3:.3g} mm" if dp_used < travel.finest_measured_dp * (1 - 1e-9)
                     and travel.uncertainty is None else "")
@@ -811,6 +812,11 @@ def travel_rule(scene: Scene, dp_used: float, explicit: bool, wave: Optional[Wav
                           f"(numerical decay {100 * travel.per_wavelength:.2g} % per wavelength over "
                           f"{x_far / wave.L:.3g} L: {travel.numerical:.0%}; artificial viscosity alpha "
                           f"{num['alpha']:g}: {travel.viscous:.0%}){measured}"])
+    gauges = sorted((p for p in scene.probes if p.kind == ELEVATION), key=lambda p: p.x)
+    if travel_given is None and len(gauges) > 1:
+        each = [f"{p.name} ({p.x:g} m) {travel_loss(dp_used, p.x, wave.T, scene.depth, H=wave.H, **num).ratio:.1%}"
+                for p in gauges]
+        d.reasons.append("expected SPH height at each gauge: " + ", ".join(each))
     if travel.outside:
         d.warnings.append("the decay model's measured runs do not cover this scene (" + ", ".join(travel.outside)
                           + "): its prediction is an extrapolation")
