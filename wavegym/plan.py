@@ -775,6 +775,16 @@ def resolution_rule(scene: Scene, dp: Optional[float], wave: Optional[Wave],
     return d
 
 
+def numerics_rule(scene: Scene) -> Decision:
+    """Which preset the SPH numerics start from and what the scene sets on top of it."""
+    n = scene.numerics
+    own = {k: v for k, v in n.pinned().items() if k not in ("dp", "damping_length")}
+    chosen = "named by the scene" if n.preset is not None else "the default"
+    on_top = ("; set on top: " + ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                                           for k, v in own.items())) if own else ""
+    return Decision(n.preset_name, [f"numerics: the {n.preset_name!r} preset ({chosen}){on_top}"])
+
+
 def obstacle_clear_of_piston(scene: Scene, dp: float) -> None:
     """A box in the SPH tank must leave at least a particle spacing of water in front of the piston at
     its farthest travel; else :class:`SceneError` naming the box and the limit."""
@@ -1083,6 +1093,7 @@ def _coupled(scene: Scene, wave: Wave, dp: Optional[float], run_time: float, bac
     reasons += bound.reasons
     first, last, _ = _targets(scene)
     travel = float(f"{max([last] + [p.x for p in scene.probes if x_in <= p.x <= x_out]) - (x_in + rz):.3g}")
+    reasons += numerics_rule(scene).reasons
     res = resolution_rule(scene, dp, wave, travel=travel)
     reasons += res.reasons
     warnings += res.warnings
@@ -1284,6 +1295,7 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
     elif model == "auto" and far is not None and tier == "sph":
         reasons[i_tier] += f" (not the coupled tier: {far})"
 
+    take(numerics_rule(scene))
     dp_used = take(resolution_rule(scene, dp, wave))
     obstacle_clear_of_piston(scene, dp_used)
     take(travel_rule(scene, dp_used, dp is not None or scene.numerics.dp is not None, wave))
