@@ -131,23 +131,24 @@ def dam():
 
 
 def test_dam_break_front_speed_matches_martin_moyce(dam):
-    """The run-out speed dZ/dT of the surge front (T >= 1.9) within 5 % of the experiment's."""
-    assert abs(dam["front_speed_error_pct"]) < 5.0, dam["front_speed_error_pct"]
+    """The run-out speed dZ/dT of the surge front (T >= 1.9) within 2 % of the experiment's, as the README
+    says (measured -1.6 % at n = 20; +1.9 % at n = 40, docs/sph-physics.md)."""
+    assert abs(dam["front_speed_error_pct"]) < 2.0, dam["front_speed_error_pct"]
 
 
 def test_dam_break_front_position_against_martin_moyce(dam):
-    """Front position within 5 % of the experiment over 0.8 <= T <= 2.5 once the
+    """Front position within 3.5 % of the experiment over 0.8 <= T <= 2.5 (measured 2.9 %) once the
     experiment's gate-opening delay is taken out, and that delay is small.
 
     Taken at face value the SPH front runs ahead of the experiment by up to
     ~14 % around T = 1 (docs/sph-physics.md): the experiment's clock starts when
     its gate starts to open; the SPH column is released at once and, refined,
     runs further ahead (the gap is the experiment's start, not resolution)."""
-    assert dam["max_abs_error_pct_delayed_T25"] < 5.0, dam["error_pct_delayed"]
+    assert dam["max_abs_error_pct_delayed_T25"] < 3.5, dam["error_pct_delayed"]  # measured 2.9 %
     # the delay: a fraction of the nondimensional time, ~10 ms in their 57 mm column
     assert 0.0 < dam["delay_T"] < 0.3
     # first point (T = 0.41, the column barely moved): within 5 % without any delay
-    assert abs(dam["error_pct"][0]) < 5.0
+    assert abs(dam["error_pct"][0]) < 2.0  # measured -1.4 %
     # the raw deviation is one-sided (SPH ahead) and shrinks along the run-out
     raw = dam["error_pct"]
     assert np.all(raw[1:] > 0)
