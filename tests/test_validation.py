@@ -231,7 +231,7 @@ def test_hydrostatic_coarse():
     # -26.1 / -8.6 % after the 8 s settle (7 s of it at half the sound speed, settle_coefsound) and 1 s;
     # -38.6 / -6.0 % when the whole settle ran at c0, mid-depth -2.1 % after a 1 s settle, -2.7 % after 2 s
     assert paper["error_pct"] < -10.0
-    assert abs(paper["mid_error_pct"]) < 0.4 * abs(paper["error_pct"])
+    assert abs(paper["mid_error_pct"]) < 0.36 * abs(paper["error_pct"])  # measured 8.6 / 26.1 = 0.33
     assert paper["max_density_variation"] < 0.01
     # the Fourtakas diffusion leaves the hydrostatic part alone: the bottom sensor within 2 %
     # of rho g h (`wavegym validate hydrostatic`'s 2 s: -0.49 %, mid-depth -0.31 %; with coefh 1.2
