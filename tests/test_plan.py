@@ -351,7 +351,7 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     assert dps[0] > dps[1] > dps[2]
     for x, dp in zip((2.0, 8.0, 24.6), dps):
         assert 1 - planmod.travel_loss(dp, x, 1.15, 0.4, **num).ratio == pytest.approx(planmod.DECAY_BUDGET, rel=1e-3)
-    # the steep Kobe T = 1.15 s case: the distance sets dp, finer than H/dp >= 10 asks
+    # the steep Kobe T = 1.15 s case: the distance (past what any dp keeps 95 % of) sets dp
     scene = load_scene("kobe_T1.15_A50.5_h0.40")
     p = plan(scene)
     assert "height lost by 24.6 m" in " ".join(p.reasons)
