@@ -102,6 +102,9 @@ def test_numerics_override():
     assert T.group_label(dict(tier="sph", dp=0.04, spec=a.to_dict())) == "sph dp=40 mm coefh1.2-fourtakas"
     ran = {"coefh": 1.5, "diffusion": "fourtakas", "velocity_filter": 30.0}
     assert T.group_label(dict(tier="sph", dp=0.027, scene_numerics=ran)) == "sph dp=27 mm coefh1.5-fourtakas-filter"
+    # a record of today's scenes: the preset, the keys on top and every value
+    record = T.build_scene(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.027)).to_dict()["numerics"]
+    assert T.group_label(dict(tier="sph", dp=0.027, scene_numerics=record)) == "sph dp=27 mm coefh1.5-fourtakas-filter"
     for bad, words in (("coefh=9", "coefh must be <= 3"), ("coefx=1", "did you mean 'coefh'"),
                        ("diffusion=foo", "diffusion must be one of")):
         with pytest.raises(SceneError, match=words):

@@ -370,6 +370,8 @@ def group_label(r: dict) -> str:
         return "linear"
     tier = r["tier"]
     ran = r.get("scene_numerics")
+    if isinstance(ran, dict) and isinstance(ran.get("values"), dict):
+        ran = ran["values"]  # a record of the preset, the keys on top and every value that ran
     if isinstance(ran, dict) and "coefh" in ran and "diffusion" in ran:
         # what the case ran with, as its cache entry recorded the scene
         filt = "-filter" if (ran.get("velocity_filter") or 0) > 0 else ""
