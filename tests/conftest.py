@@ -1,6 +1,7 @@
 """Hermetic test runs: every cache and configuration folder points into one temporary
 directory for the whole session, so nothing in the user's home is read or written and no
-number a test checks depends on what an earlier run left behind.
+number a test checks depends on what an earlier run left behind; the throughput a run measures
+for the next plan's cost is removed before every test.
 
 Not isolated: Numba's compiled kernels (``cache=True``), which live in the package's
 ``__pycache__`` folders.  They are keyed by the source files and the machine, so they
@@ -11,6 +12,8 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+
+import pytest
 
 #: the variables pointed into the session's folder: wavegym's cache, and the XDG and
 #: matplotlib folders that libraries the tests load would otherwise create under ~
@@ -28,6 +31,16 @@ def pytest_configure(config):
         folder = os.path.join(_root, name.lower())
         os.makedirs(folder)
         os.environ[name] = folder
+
+
+@pytest.fixture(autouse=True)
+def _no_measured_throughput():
+    """A completed SPH run (and the benchmark) keeps the throughput it measured for the next plan's cost:
+    every test starts without one, so no plan a test checks depends on which tests ran before it."""
+    path = os.path.join(os.environ.get("WAVEGYM_CACHE", _root or ""), "throughput.json")
+    if os.path.exists(path):
+        os.remove(path)
+    yield
 
 
 def pytest_unconfigure(config):
