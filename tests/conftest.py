@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import tempfile
 
 import pytest
@@ -41,6 +42,15 @@ def _no_measured_throughput():
     if os.path.exists(path):
         os.remove(path)
     yield
+
+
+@pytest.fixture(autouse=True)
+def _sigint_raises_keyboardinterrupt():
+    """SIGINT as an interactive Python has it, however the suite was started: a shell starts a background
+    job (nohup, &) with SIGINT ignored, which a run under test then rightly keeps ignoring."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
 
 
 def pytest_unconfigure(config):

@@ -152,7 +152,7 @@ def test_training_numerics_carry_the_wave_further_than_the_solver_defaults():
     from wavegym.scene import load_scene
 
     n = load_scene("training").numerics
-    numerics = {k: getattr(n, k) for k in ("coefsound", "alpha", "laminar_nu", "coefh", "settle_coefh",
+    numerics = {k: n.value(k) for k in ("coefsound", "alpha", "laminar_nu", "coefh", "settle_coefh",
                                            "velocity_filter")}
     assert numerics["velocity_filter"] > 0 and numerics["coefh"] == 1.5
     r = D.run_case(D.training_case(), 0.03, wavelengths=3, steady_cycles=3, numerics=numerics, log=lambda *a: None,

@@ -222,15 +222,6 @@ def test_replay_defaults_to_the_linear_tier(tmp_path, capsys):
 
 
 # --- 3. SIGTERM and SIGINT on a real process ------------------------------------------------------
-@pytest.fixture(autouse=True)
-def _sigint_raises_keyboardinterrupt():
-    """SIGINT as an interactive Python has it, however the suite was started: a shell starts a background
-    job (nohup, &) with SIGINT ignored, which the run then rightly keeps ignoring."""
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
-
-
 def _sigint_default():
     """In the child before exec: SIGINT back to its default, so that its Python raises KeyboardInterrupt."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)

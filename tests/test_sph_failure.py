@@ -182,16 +182,21 @@ steady_cycles = 4
 
 
 def test_dp_too_coarse_for_the_wave_height_is_warned_about():
-    """The regular-wave check's wave (T = 0.9 s, h = 0.2 m, H = 21 mm) at dp = 2 cm:
-    about one particle per wave height where the planner asks for ten."""
+    """The regular-wave check's wave (T = 0.9 s, h = 0.2 m, H = 21 mm) at dp = 2 cm: about one particle per
+    wave height, fewer than the wave preset's decay model has measured (1.3): the plan warns that dp is
+    coarser than its target and that the model extrapolates; its own dp (depth/dp 20) has H/dp 2.1, inside
+    the measured range.  Under the plain numerics, whose decay has no measured range, it asks for ten."""
     scene = parse_scene(_SCENE.format(amplitude=0.00912))
     H = scene.wave_character().height
     assert H == pytest.approx(0.021, abs=0.0005)
     coarse = plan(scene, model="sph", dp=0.02)
     (w,) = [w for w in coarse.warnings if "coarser than the accuracy target" in w]
     assert f"H/dp = {H / 0.02:.1f}" in w and "damped" in w
+    assert any("H/dp 1.05 < 1.3 measured" in w and "extrapolation" in w for w in coarse.warnings)
     target = plan(scene, model="sph")
-    assert target.dp <= H / 10 + 1e-12 and not any("coarser" in w for w in target.warnings)
+    assert target.dp == pytest.approx(0.01) and not any("coarser" in w for w in target.warnings)
+    plain = plan(parse_scene(_SCENE.format(amplitude=0.00912) + '[numerics]\npreset = "plain"\n'), model="sph")
+    assert plain.dp <= H / 10 + 1e-12
 
 
 @pytest.mark.slow
