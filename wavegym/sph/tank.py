@@ -43,6 +43,11 @@ COMPRESSIBILITY_WARNING = 0.01
 #: boundary reads 0.59-0.77 of the dynamic pressure extrapolated onto the wall, 0.91-0.98 at
 #: 1 dp and 0.997-1.03 at 2 dp (docs/notes/sph-wave-damping.md)
 BED_SENSOR_STANDOFF_DP = 2.0
+#: the half-width, in depths, of the stencil the bed sensor takes the dynamic pressure's curvature over
+#: (d2p/dx2 = -k^2 p for a linear wave, a term of (k s)^2 / 2): at kh <= pi the second difference over it
+#: is within 20 % of the curvature; one of the standoff's width took up to 4 % of the dynamic pressure of
+#: its own from the packing the wave sweeps past the read points (docs/notes/planner-decay.md)
+CURVATURE_STENCIL_DEPTHS = 0.5
 
 #: neighbour cells of side h, searched two cells either way: ~25 h^2 of
 #: candidates per particle where cells of side 2h (reach 1) test 36 h^2
@@ -552,13 +557,24 @@ class SPHTank(WaveModel):
             return self.solver.pressure(x, z)
         zs = bed + s
         p_s = self.solver.pressure(x, zs)
-        dx = s
         curvature = 0.0
-        if (x - dx > self._piston_x + s and x + dx < cfg.length - s
-                and self.bed_height(x - dx) == bed == self.bed_height(x + dx)):
+        # the curvature's stencil is as wide as the flat bed and the tank allow, up to CURVATURE_STENCIL_DEPTHS
+        # depths: its term is (k s)^2/2 of the dynamic pressure, while the particle-scale pattern the wave sweeps
+        # past each read point enters it as (s / dx)^2 of its size
+        dx = CURVATURE_STENCIL_DEPTHS * cfg.depth
+        while dx >= s and not (x - dx > self._piston_x + s and x + dx < cfg.length - s
+                               and self.bed_height(x - dx) == bed == self.bed_height(x + dx)
+                               and not self._bed_changes_between(x - dx, x + dx)):
+            dx *= 0.5
+        if dx >= s:
             curvature = (self.solver.pressure(x - dx, zs) - 2.0 * p_s + self.solver.pressure(x + dx, zs)) / dx ** 2
         zb = z - bed
         return p_s + cfg.rho0 * cfg.gravity * (zs - z) + 0.5 * (s * s - zb * zb) * curvature
+
+    def _bed_changes_between(self, x0: float, x1: float) -> bool:
+        """Whether an obstacle's face lies strictly between x0 and x1."""
+        o = self.config.obstacle
+        return o is not None and (x0 < o.x0 < x1 or x0 < o.x1 < x1)
 
     def _sample(self) -> None:
         self.recorder.append(self.recorder.n * self.output_dt, self.read_probes())
