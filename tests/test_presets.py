@@ -130,6 +130,8 @@ def test_outside_the_measured_range_the_planner_halves_the_budget_and_says_so():
     text = p.describe()
     assert "half the 5% budget" in text and "kh 2.89 > 1.38 measured" in text
     assert any("its prediction is an extrapolation" in w for w in p.warnings)
+    # and quotes the largest miss on the held-out scenes as its uncertainty there, not the fit's rms
+    assert "+- 4% (its largest miss on the held-out scenes; outside its measured runs: kh 2.89" in text
     # the same scene in water of a depth the model has seen plans with the whole budget
     model = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
     assert model.outside(0.02, 1.5, 1.15, 0.05, 0.4) == []

@@ -160,6 +160,10 @@ class DecayModel:
         return out
 
 
+#: the uncertainty a decay model's prediction carries outside its measured runs' range: the largest miss
+#: of the wave preset's model on the scenes it was not fitted on (docs/validation/heldout: +4.1 % in deep
+#: water, kh 2.9, where it is pessimistic; -3.6 % in shallow water, kh 0.52, where it is optimistic)
+OUTSIDE_RANGE_UNCERTAINTY = 0.04
 #: a scene figure up to this fraction beyond the measured runs' range still counts as covered
 DECAY_RANGE_SLACK = 0.1
 #: which side of the measured range a decay model may not be trusted beyond, per figure: (below, above).
@@ -540,7 +544,8 @@ def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter=0
         viscous = math.exp(-rate_per_dp * dp * x / cg)
         outside = tuple(model.outside(dp, x, T, H, h)) if H is not None and basis is not None else ()
         return TravelLoss(numerical * viscous, numerical, viscous, d, basis, model.finest_dp,
-                          rms if basis is not None else None, outside)
+                          None if basis is None else (max(rms, OUTSIDE_RANGE_UNCERTAINTY) if outside else rms),
+                          outside)
 
     return at
 
@@ -816,8 +821,8 @@ def travel_rule(scene: Scene, dp_used: float, explicit: bool, wave: Optional[Wav
     spread = ""
     if travel.uncertainty is not None:
         spread = f" +- {travel.uncertainty:.0%}" + (" (rms of its measured runs)" if not travel.outside else
-                                                    " inside its measured runs; outside them: "
-                                                    + ", ".join(travel.outside))
+                                                    " (its largest miss on the held-out scenes; outside its "
+                                                    "measured runs: " + ", ".join(travel.outside) + ")")
     d = Decision(travel, [f"expected SPH height at {x_far:g} m: {travel.ratio:.1%}{spread} of the linear tier's "
                           f"(numerical decay {100 * travel.per_wavelength:.2g} % per wavelength over "
                           f"{x_far / wave.L:.3g} L: {travel.numerical:.0%}; artificial viscosity alpha "

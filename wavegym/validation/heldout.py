@@ -47,8 +47,8 @@ def first_harmonic(t: np.ndarray, y: np.ndarray, period: float, t0: float, t1: f
     return float(math.hypot(coef[1], coef[2]))
 
 
-def completed_run(folder: Path, dp: float) -> Optional[dict]:
-    """The summary of a completed run of this dp in ``folder``, or None."""
+def completed_run(folder: Path, dp: Optional[float] = None) -> Optional[dict]:
+    """The summary of a completed run (of this dp, when given) in ``folder``, or None."""
     f = Path(folder) / SUMMARY
     try:
         s = json.loads(f.read_text(encoding="utf-8"))
@@ -56,6 +56,8 @@ def completed_run(folder: Path, dp: float) -> Optional[dict]:
         return None
     if s.get("status") != "completed" or not isinstance(s.get("plan"), dict):
         return None
+    if dp is None:
+        return s
     return s if math.isclose(float(s["plan"].get("dp") or 0.0), dp, rel_tol=1e-9) else None
 
 
@@ -84,9 +86,9 @@ def analyse(path: Path, folder: Path) -> dict:
     from ..scene import load_scene
 
     scene = load_scene(str(path))
-    summary = completed_run(folder, make_plan(scene, model="sph").dp)
+    summary = completed_run(folder)
     if summary is None:
-        raise ValueError(f"{folder}: no completed run of the planned dp")
+        raise ValueError(f"{folder}: no completed run")
     pl = summary["plan"]
     names, t, v = read_probes_csv(Path(folder) / "probes.csv")
     T, h, dp = float(pl["period"]), scene.depth, float(pl["dp"])
