@@ -155,3 +155,28 @@ def test_a_run_measured_throughput_prices_the_next_plan_but_never_replaces_the_b
     assert not record_from_run("cpu", 1.0e6, 2, "mine")
     data = json.loads((tmp_path / "throughput.json").read_text())
     assert data["particle_steps_per_s"] == 5.0e6 and data["source"] == "wavegym bench"
+
+
+def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
+    """Every committed run of docs/validation/heldout (scenes no model was fitted on, run as planned): the
+    measured height at each gauge within two rms of the fit where the model's runs cover the scene, and
+    within the uncertainty quoted outside them; the user's first scene at least 95 % of linear at both
+    gauges and within 2 % of the prediction."""
+    from wavegym.validation import heldout
+
+    records = Path(__file__).resolve().parent.parent / "docs" / "validation" / "heldout"
+    rms = planmod.DECAY_MODELS[(1.5, "fourtakas", True)].rms_residual
+    seen = 0
+    for scene_file in sorted(HELDOUT.glob("*.toml")):
+        folder = records / scene_file.stem
+        if heldout.completed_run(folder) is None:
+            continue
+        r = heldout.analyse(scene_file, folder)
+        for g in r["gauges"]:
+            bound = planmod.OUTSIDE_RANGE_UNCERTAINTY if g["outside"] else 2 * rms
+            assert abs(g["measured"] - g["predicted"]) <= bound, (r["scene"], g)
+            seen += 1
+        if r["scene"] == "user_T1.5_h0.6":
+            assert r["dp"] >= 0.015 and all(g["measured"] >= 0.95 for g in r["gauges"])
+            assert all(abs(g["measured"] - g["predicted"]) <= 0.02 for g in r["gauges"])
+    assert seen >= 8

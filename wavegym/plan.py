@@ -163,7 +163,7 @@ class DecayModel:
 #: the uncertainty a decay model's prediction carries outside its measured runs' range: the largest miss
 #: of the wave preset's model on the scenes it was not fitted on (docs/validation/heldout: +4.1 % in deep
 #: water, kh 2.9, where it is pessimistic; -3.6 % in shallow water, kh 0.52, where it is optimistic)
-OUTSIDE_RANGE_UNCERTAINTY = 0.04
+OUTSIDE_RANGE_UNCERTAINTY = 0.042
 #: a scene figure up to this fraction beyond the measured runs' range still counts as covered
 DECAY_RANGE_SLACK = 0.1
 #: which side of the measured range a decay model may not be trusted beyond, per figure: (below, above).
