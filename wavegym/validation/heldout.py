@@ -147,8 +147,9 @@ def report(results: list, out: Path) -> Path:
                          f"{g['predicted']:.3f} | {g['measured']:.3f} | {g['measured'] - g['predicted']:+.3f} | "
                          f"{', '.join(g['outside']) or '-'} |")
     lines += ["", "Bed pressure sensor: its first harmonic against rho g a1 / cosh kh with the gauge's own a1 at "
-              "the same x; the run's wall and CPU seconds (settle included) against the plan's estimate of the wall "
-              "time at its throughput:", "",
+              "the same x (read as the code each run was made with reads it: summary.json `versions`); the run's "
+              "wall and CPU seconds (settle included, on a machine shared with other work) against the plan's "
+              "estimate of the wall time at its throughput:", "",
               "| scene | sensor | first harmonic (Pa) | implied (Pa) | ratio | particles | wall s | CPU s | "
               "plan's estimate (s) | at particle-steps/s |",
               "|---|---|---|---|---|---|---|---|---|---|"]
