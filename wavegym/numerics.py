@@ -1,10 +1,13 @@
-"""The SPH numerics a scene may pin, declared once: name, bounds or choices, default, meaning.
+"""The SPH numerics a scene may pin, declared once: name, bounds or choices, default, meaning,
+and the named presets a scene starts from.
 
 The scene reader (``[numerics]``, :mod:`wavegym.scene`), the planner and
 :class:`~wavegym.sph.config.SPHConfig` all take their keys, ranges, defaults
 and error wording from :data:`FIELDS`, so a range changed here changes
-everywhere.  The module imports nothing of wavegym: it sits below the scene and
-the solver alike.
+everywhere.  A scene's values are its :data:`PRESETS` entry (``DEFAULT_PRESET``
+unless it names one) with its own keys on top; ``SPHConfig`` built without a
+scene takes the fields' defaults (the ``plain`` preset).  The module imports
+nothing of wavegym: it sits below the scene and the solver alike.
 """
 from __future__ import annotations
 
