@@ -191,6 +191,10 @@ class WaveTankEnv(gym.Env):
       sensor is read 2 dp into the fluid and carried onto the bed: SPH observations of the
       default scene differ from those of the solver's defaults (alpha 0.01, coefsound 20) by
       what ``docs/notes/training-numerics.md`` measures; the linear tier's are unchanged.
+      A scene without ``[numerics]`` runs the ``wave`` preset (``docs/scenes.md``); the shipped
+      scenes' values are unchanged by it.  The bed sensor takes the dynamic pressure's curvature
+      over half a depth each side: the default scene's bed reading moves by up to a few per cent
+      of its dynamic part.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
