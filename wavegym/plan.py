@@ -8,11 +8,14 @@ that model.  The rules, each a module constant below:
 * domain: cut the tank half a wavelength behind the last probe or obstacle and
   close it with a damping zone of at least one local wavelength, unless the
   scene asks for the far wall's reflections;
-* resolution: the coarsest dp with at least :data:`WAVE_HEIGHT_PER_DP` particles
-  per wave height, :data:`DEPTH_PER_DP` per depth (and per water depth over an
-  obstacle), and at which the wave keeps all but :data:`DECAY_BUDGET` of its height
-  to the farthest probe (SPH's measured decay, :func:`travel_loss`); an explicit
-  dp wins but is warned about when coarser, with the height expected to arrive;
+* resolution: the coarsest dp with at least :data:`DEPTH_PER_DP` particles per
+  depth (and :data:`OBSTACLE_GAP_PER_DP` over an obstacle) at which the wave keeps
+  all but :data:`DECAY_BUDGET` of its height to the farthest probe by the decay
+  model of the run's numerics (:func:`travel_loss`, :data:`DECAY_MODELS`): inside
+  the range of that model's measured runs it alone sizes dp, outside it for half
+  the loss, and numerics without measured runs keep :data:`WAVE_HEIGHT_PER_DP`
+  particles per wave height; an explicit dp wins but is warned about when coarser,
+  with the height expected to arrive;
 * duration: ramp + the front's arrival at the farthest probe at the group
   velocity + the steady cycles asked for (the still-water settle is separate);
 * tier: with ``model="auto"`` the linear tier where the wave is linear enough
