@@ -150,6 +150,9 @@ def test_short_ppo_run_beats_the_untrained_policy(tmp_path):
     after = rollout.evaluate(rollout.SB3Actor(model), env, TARGETS, seed=5)
     print(f"mean reward {before['mean_reward']:.1f} -> {after['mean_reward']:.1f}, mean |error| "
           f"{100 * before['mean_rel_error']:.0f} % -> {100 * after['mean_rel_error']:.0f} %")
+    # measured with seed 0 on a 2-core machine: reward 0.9 -> 17.5 (+16.6), error 99 % -> 77 % (-22 points); the
+    # bounds leave room for another machine's floating point (torch's kernels differ by CPU): a policy that did
+    # not learn gains nothing (the untrained one is the reference)
     assert after["mean_reward"] > before["mean_reward"] + 10.0, (before["mean_reward"], after["mean_reward"])
     assert after["mean_rel_error"] < before["mean_rel_error"] - 0.15
     # outputs: final model, checkpoints, episode log, learning curve
@@ -312,6 +315,7 @@ def test_short_residual_run_learns_a_held_out_tanks_gain(tmp_path):
     model, out = train(cfg, progress=False)
     after = rollout.evaluate(rollout.SB3Actor(model), env, TARGETS, seed=5)
     print(f"mean |error| {100 * before['mean_rel_error']:.0f} % -> {100 * after['mean_rel_error']:.0f} %")
+    # measured with seed 0: 41 % -> 13 % (-28 points)
     assert after["mean_rel_error"] < before["mean_rel_error"] - 0.15
     rows = (out / "episodes.csv").read_text().splitlines()
     assert rows[0].split(",")[5] == "tank_gain" and all(float(r.split(",")[5]) == 0.6 for r in rows[1:])
