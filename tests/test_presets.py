@@ -58,7 +58,9 @@ def test_a_scene_without_numerics_gets_the_wave_preset_and_its_plan_runs_it():
     scene = parse_scene(USER)
     assert scene.numerics.preset_name == numerics.DEFAULT_PRESET == "wave"
     assert scene.numerics.sph_overrides() == _values("wave")
-    cfg = plan(scene, model="sph").sph_config
+    planned = plan(scene, model="sph")
+    assert "numerics: the 'wave' preset (the default)" in planned.describe()
+    cfg = planned.sph_config
     # the validated set: coefh 1.5 settled at 1.2, the filter, no artificial viscosity, laminar water
     assert (cfg.coefh, cfg.settle_coefh, cfg.velocity_filter, cfg.alpha, cfg.laminar_nu, cfg.diffusion, cfg.cfl) == \
         (1.5, 1.2, 30.0, 0.0, 1e-6, "fourtakas", 0.3)
@@ -74,6 +76,7 @@ def test_the_paper_preset_is_the_papers_table_3_and_keys_go_on_top_of_a_preset()
         (2.0, "molteni", 1e-4, 20.0, 0.3, 0.1, "symplectic")
     assert (cfg.velocity_filter, cfg.laminar_nu, cfg.settle_coefh) == (0.0, 0.0, 0.0)
     over = parse_scene(USER + '[numerics]\npreset = "paper"\ncoefh = 1.8\n')
+    assert "numerics: the 'paper' preset; set on top: coefh 1.8" in plan(over, model="sph").describe()
     assert over.numerics.value("coefh") == 1.8 and over.numerics.value("diffusion") == "molteni"
     assert over.to_dict()["numerics"]["pinned"] == {"coefh": 1.8}
     # --numerics: a preset over a shipped scene's, with a key on top

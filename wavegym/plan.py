@@ -787,10 +787,10 @@ def numerics_rule(scene: Scene) -> Decision:
     """Which preset the SPH numerics start from and what the scene sets on top of it."""
     n = scene.numerics
     own = {k: v for k, v in n.pinned().items() if k not in ("dp", "damping_length")}
-    chosen = "named by the scene" if n.preset is not None else "the default"
+    chosen = " (the default)" if n.preset is None else ""
     on_top = ("; set on top: " + ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
                                            for k, v in own.items())) if own else ""
-    return Decision(n.preset_name, [f"numerics: the {n.preset_name!r} preset ({chosen}){on_top}"])
+    return Decision(n.preset_name, [f"numerics: the {n.preset_name!r} preset{chosen}{on_top}"])
 
 
 def obstacle_clear_of_piston(scene: Scene, dp: float) -> None:
