@@ -115,12 +115,16 @@ class DecayModel:
     g_floor: float = 0.0
     measured: tuple = ()
 
+    def losses(self, dp: float, L: float, h: float) -> tuple[float, float]:
+        """(d, g): the loss per wavelength and the loss near the piston at dp, wavelength L, depth h."""
+        s = (dp / h) / DECAY_REF_DP_OVER_DEPTH if self.scale == "depth" else (dp / L) / DECAY_REF_DP_OVER_L
+        return (min(max(self.d_ref * s ** self.p, self.d_floor), 0.999),
+                min(max(self.g_ref * s ** self.q, self.g_floor), 0.999))
+
     def ratio(self, dp: float, x: float, T: float, h: float, g: float = theory.G) -> float:
         """The numerical part of SPH's height over the linear tier's at x (no artificial viscosity)."""
         L = float(theory.wavelength(T, h, g))
-        s = (dp / h) / DECAY_REF_DP_OVER_DEPTH if self.scale == "depth" else (dp / L) / DECAY_REF_DP_OVER_L
-        d = min(max(self.d_ref * s ** self.p, self.d_floor), 0.999)
-        g_loss = min(max(self.g_ref * s ** self.q, self.g_floor), 0.999)
+        d, g_loss = self.losses(dp, L, h)
         return (1.0 - g_loss) * (1.0 - d) ** (x / L)
 
     def residuals(self) -> list:
@@ -541,9 +545,8 @@ def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter=0
     L = 2 * math.pi / k
 
     def at(dp: float) -> TravelLoss:
-        numerical = model.ratio(dp, x, T, h, g)
-        s = (dp / h) / DECAY_REF_DP_OVER_DEPTH if model.scale == "depth" else (dp / L) / DECAY_REF_DP_OVER_L
-        d = min(max(model.d_ref * s ** model.p, model.d_floor), 0.999)
+        d, g_loss = model.losses(dp, L, h)
+        numerical = (1.0 - g_loss) * (1.0 - d) ** (x / L)
         viscous = math.exp(-rate_per_dp * dp * x / cg)
         outside = tuple(model.outside(dp, x, T, H, h)) if H is not None and basis is not None else ()
         return TravelLoss(numerical * viscous, numerical, viscous, d, basis, model.finest_dp,

@@ -31,22 +31,6 @@ def shipped_heldout_dir() -> Optional[Path]:
     return None if d is None or not (d / "heldout").is_dir() else d / "heldout"
 
 
-def first_harmonic(t: np.ndarray, y: np.ndarray, period: float, t0: float, t1: float) -> float:
-    """Amplitude of the first harmonic of y over the whole periods of [t0, t1] (least squares on the
-    mean, cos and sin of the first three harmonics)."""
-    n = int(math.floor((t1 - t0) / period + 1e-9))
-    if n < 1:
-        raise ValueError(f"no whole period in [{t0:.3g}, {t1:.3g}] s")
-    sel = (t >= t0 - 1e-9) & (t <= t0 + n * period + 1e-9)
-    tt, yy = t[sel], y[sel]
-    w = 2 * math.pi / period
-    cols = [np.ones_like(tt)]
-    for m in (1, 2, 3):
-        cols += [np.cos(m * w * tt), np.sin(m * w * tt)]
-    coef, *_ = np.linalg.lstsq(np.column_stack(cols), yy, rcond=None)
-    return float(math.hypot(coef[1], coef[2]))
-
-
 def completed_run(folder: Path, dp: Optional[float] = None) -> Optional[dict]:
     """The summary of a completed run (of this dp, when given) in ``folder``, or None."""
     f = Path(folder) / SUMMARY
@@ -82,6 +66,7 @@ def run_scene(path: Path, out: Path, log=print, quiet: bool = True) -> Path:
 def analyse(path: Path, folder: Path) -> dict:
     """The held-out table's rows for one scene's completed run in ``folder``."""
     from ..outputs import read_probes_csv
+    from .decay import first_harmonic
     from ..plan import build_model, plan as make_plan, travel_loss
     from ..scene import load_scene
 
@@ -106,8 +91,8 @@ def analyse(path: Path, folder: Path) -> dict:
         if q.kind != ELEVATION or q.name not in windows:
             continue
         t0, t1 = windows[q.name]
-        a_sph = first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)
-        a_lin = first_harmonic(lt, lv[:, lin_names.index(q.name)], T, t0, t1)
+        a_sph = first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)[0]
+        a_lin = first_harmonic(lt, lv[:, lin_names.index(q.name)], T, t0, t1)[0]
         pred = travel_loss(dp, q.x, T, h, H=float(pl["wave_height"]), **num)
         a1_at[q.x] = a_sph
         rows.append({"scene": scene.name, "probe": q.name, "x": q.x, "x_over_L": q.x * k / (2 * math.pi),
@@ -118,7 +103,7 @@ def analyse(path: Path, folder: Path) -> dict:
         if q.kind != PRESSURE or q.name not in windows or q.x not in a1_at:
             continue
         t0, t1 = windows[q.name]
-        p1 = first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)
+        p1 = first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)[0]
         implied = 1000.0 * theory.G * a1_at[q.x] * float(theory.dynamic_pressure_factor(T, h, q.z))
         sensors.append({"probe": q.name, "x": q.x, "first_harmonic_pa": p1, "implied_pa": implied,
                         "ratio": p1 / implied})
