@@ -28,7 +28,7 @@ def _register_envs() -> None:
     except ImportError:  # gymnasium is a dependency; stay importable without it
         return
     if "WaveTank-v0" not in registry:
-        register(id="WaveTank-v0", entry_point="wavegym.env.wave_tank:WaveTankEnv", max_episode_steps=None)
+        register(id="WaveTank-v0", entry_point="wavegym.env.tasks:make", max_episode_steps=None)
 
 
 _register_envs()

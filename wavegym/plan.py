@@ -650,8 +650,6 @@ def tier_rule(scene: Scene, model: str, wave: Optional[Wave]) -> Decision:
     nonlinear = []
     if scene.obstacle is not None:
         nonlinear.append("an obstacle (the linear tier has a flat bottom)")
-    if scene.tank.far_wall_reflections:
-        nonlinear.append("far-wall reflections asked for (the linear tier has no far wall)")
     if wave is not None:
         miche = MICHE_BREAKING * math.tanh(wave.k * h)
         if wave.steepness >= miche:
@@ -1192,8 +1190,14 @@ def linear_cost(scene: Scene, run_time: float) -> tuple[int, float, int]:
     oversample = max(1, int(math.ceil(4.0 * scene.output.dt / DEFAULT_MIN_PERIOD - 1e-9)))
     dt = scene.output.dt / oversample
     f_cut = _effective_cutoff(dt, DEFAULT_MIN_PERIOD)
-    n_probes = len(scene.probes)
-    taps = max(int(math.ceil(response_duration(p.x, scene.depth, f_cut) / dt)) + 1 for p in scene.probes)
+    if scene.tank.far_wall_reflections:  # the reflecting tank's images (models/reflecting.py), each a probe
+        from .models.reflecting import image_distances
+
+        distances = [d for _, d, _ in image_distances(scene.probes, scene.depth, scene.tank.length, run_time)]
+    else:
+        distances = [p.x for p in scene.probes]
+    n_probes = len(distances)
+    taps = max(int(math.ceil(response_duration(x, scene.depth, f_cut) / dt)) + 1 for x in distances)
     samples = int(math.ceil(run_time / scene.output.dt))
     seconds = (samples * n_probes * (LINEAR_SECONDS_PER_SAMPLE + taps * LINEAR_SECONDS_PER_TAP)
                + taps * n_probes * LINEAR_DESIGN_SECONDS_PER_TAP)
@@ -1284,6 +1288,9 @@ def plan(scene: Scene, model: str = "sph", dp: Optional[float] = None, duration:
         taps, seconds, memory = linear_cost(scene, run_time)
         reasons.append(f"linear tier: {steps:,} output samples at dt = {scene.output.dt:g} s, whole {tank.length:g} m "
                        f"tank (no particles, no domain to cut); filters of up to {taps:,} taps")
+        if tank.far_wall_reflections:
+            reasons.append(f"far wall: the wall at {tank.length:g} m reflects the whole wave and the paddle "
+                           "re-reflects what comes back (images of the linear tier, models/reflecting.py)")
         refusal = feasibility_rule("linear", "cpu", seconds, memory,
                                    "place the probes nearer the piston or shorten --duration").value
         return Plan(tier="linear", backend="cpu", dp=None, domain_length=tank.length, damping_length=0.0,
@@ -1343,6 +1350,11 @@ def build_model(plan: Plan, scene: Scene, backend: Optional[str] = None):
     """
     motion = scene.motion()
     if plan.tier == "linear":
+        if scene.tank.far_wall_reflections:
+            from .models.reflecting import ReflectingTank
+
+            return ReflectingTank(scene.probes, scene.depth, scene.tank.length, max_time=plan.duration,
+                                  output_dt=scene.output.dt, motion=motion)
         from .models.linear import LinearTank
 
         return LinearTank(scene.probes, scene.depth, output_dt=scene.output.dt, motion=motion)

@@ -427,9 +427,9 @@ class WaveTankEnv(gym.Env):
         n = self.history
         n_p = n if self.sensor else 0
         self._n_p = n_p
-        low = np.concatenate([np.full(n + n_p, -OBS_PROBE_LIMIT), [-1.0, -1.0, 0.0, 0.0, 0.0]]).astype(np.float32)
-        high = np.concatenate([np.full(n + n_p, OBS_PROBE_LIMIT), [1.0, 1.0, 1.0, 10.0, OBS_PROBE_LIMIT]]
-                              ).astype(np.float32)
+        task_low, task_high = self._task_bounds()
+        low = np.concatenate([np.full(n + n_p, -OBS_PROBE_LIMIT), [-1.0, -1.0], task_low]).astype(np.float32)
+        high = np.concatenate([np.full(n + n_p, OBS_PROBE_LIMIT), [1.0, 1.0], task_high]).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
@@ -471,27 +471,13 @@ class WaveTankEnv(gym.Env):
             raise ValueError(f"options must be None or a dict of reset options ({', '.join(_RESET_OPTIONS)}), "
                              f"got {type(options).__name__} {options!r}")
         options = dict(options or {})
-        unknown = sorted(map(repr, set(options) - set(_RESET_OPTIONS)))
+        unknown = sorted(map(repr, set(options) - set(self.reset_options)))
         if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}")
-        period = self.target_period_default
-        if options.get("target_period") is not None:
-            period = _number("options['target_period']", options["target_period"])
-        lo, hi = self.target_range
-        if options.get("target_height") is not None:
-            height = _number("options['target_height']", options["target_height"])
-            if height > hi * (1 + 1e-9):
-                raise ValueError(f"options['target_height'] = {height:g} m is above the top of target_height_range "
-                                 f"{hi:g} m (the observation's height scale); widen target_height_range")
-        elif self.target_height_fixed is not None:
-            height = self.target_height_fixed
-        else:
-            height = float(self.np_random.uniform(lo, hi))
-        self._check_reachable(height, period, "the target")
+            raise ValueError(f"unknown reset option(s) {unknown}; known: {', '.join(self.reset_options)}")
+        self._draw_targets(options)
         if "replay" in options:
             rec = options["replay"]
             self._replay = None if rec is None or rec is False else self._prepare_replay(rec)
-        self.target_height, self.target_period = height, period
 
         wall0 = time.perf_counter()
         self.model.reset()
@@ -517,6 +503,24 @@ class WaveTankEnv(gym.Env):
             self._render_human()
         return obs, info
 
+    def _draw_targets(self, options: dict) -> None:
+        """The episode's target wave: the reset options', the fixed one, or drawn from the range."""
+        period = self.target_period_default
+        if options.get("target_period") is not None:
+            period = _number("options['target_period']", options["target_period"])
+        lo, hi = self.target_range
+        if options.get("target_height") is not None:
+            height = _number("options['target_height']", options["target_height"])
+            if height > hi * (1 + 1e-9):
+                raise ValueError(f"options['target_height'] = {height:g} m is above the top of target_height_range "
+                                 f"{hi:g} m (the observation's height scale); widen target_height_range")
+        elif self.target_height_fixed is not None:
+            height = self.target_height_fixed
+        else:
+            height = float(self.np_random.uniform(lo, hi))
+        self._check_reachable(height, period, "the target")
+        self.target_height, self.target_period = height, period
+
     def step(self, action):
         if self._over:
             if self._diverged is not None:
@@ -541,12 +545,13 @@ class WaveTankEnv(gym.Env):
         truncated = self._diverged is not None or self._steps >= self.max_steps
         self._over = truncated
         obs = self._observe()
-        height = self._height
         active = self._diverged is None and self.model.time >= self.t_reward - 1e-9
-        reward = max(0.0, 1.0 - abs(height - self.target_height) / self.target_height) if active else 0.0
+        reward = self._task_reward() if active else 0.0
         info = self._info(wall)
         if self._diverged is not None:
             info["diverged"] = self._diverged
+        if truncated:
+            info.update(self._episode_summary())
         if self.render_mode == "human":
             self._render_human()
         return obs, float(reward), False, bool(truncated), info
@@ -579,20 +584,43 @@ class WaveTankEnv(gym.Env):
             parts.append((v[idx, self._j_p] - self._p_static) / (self._rho * self._g * eta_scale))
         probes = np.clip(np.concatenate(parts), -OBS_PROBE_LIMIT, OBS_PROBE_LIMIT)
         tn = float(t[last])
+        self._t_obs = tn
+        x = float(self.motion_source.position(tn))
+        u = float(self.motion_source.velocity(tn))
+        piston = np.array([np.clip(x / self.stroke, -1, 1), np.clip(u / self.vmax, -1, 1)])
+        return np.concatenate([probes, piston, self._task_observation(t, v)]).astype(np.float32)
+
+    # --- the task: make a regular wave of height H* (subclasses in tasks.py pose others) ------
+    #: the options reset() takes
+    reset_options = _RESET_OPTIONS
+
+    def _task_bounds(self) -> tuple[list, list]:
+        """Bounds of the observation's task entries (after the piston's)."""
+        return [0.0, 0.0, 0.0], [1.0, 10.0, OBS_PROBE_LIMIT]
+
+    def _task_observation(self, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The task's entries: H* / H_max, T* / T_scene, the current height estimate / H_max."""
+        last = len(t) - 1
         window = max(2, int(round(self.reward_periods * self.target_period / self.dt_out)))
         eta_w = v[max(0, last + 1 - window):, self._j_eta]
         if self.reward_kind == "zero_crossing":
             self._height = self._zero_crossing_height(t[max(0, last + 1 - window):], eta_w)
         else:
             self._height = 2.0 * math.sqrt(2.0) * float(np.std(eta_w)) if eta_w.size > 1 else 0.0
-        self._t_obs = tn
-        x = float(self.motion_source.position(tn))
-        u = float(self.motion_source.velocity(tn))
-        rest = np.array([np.clip(x / self.stroke, -1, 1), np.clip(u / self.vmax, -1, 1),
-                         np.clip(self.target_height / self.height_scale, 0, 1),
+        return np.array([np.clip(self.target_height / self.height_scale, 0, 1),
                          np.clip(self.target_period / (self.scene_period or self.target_period_default), 0, 10),
                          np.clip(self._height / self.height_scale, 0, OBS_PROBE_LIMIT)])
-        return np.concatenate([probes, rest]).astype(np.float32)
+
+    def _task_reward(self) -> float:
+        return max(0.0, 1.0 - abs(self._height - self.target_height) / self.target_height)
+
+    def _task_info(self) -> dict:
+        return {"wave_height": float(self._height), "target_height": float(self.target_height),
+                "target_period": float(self.target_period), "delay": float(self.delay)}
+
+    def _episode_summary(self) -> dict:
+        """What the last step of an episode adds to its info (nothing for this task)."""
+        return {}
 
     def _zero_crossing_height(self, t: np.ndarray, eta: np.ndarray) -> float:
         """Mean zero-up-crossing height of the complete waves (not ripples) in the window; 0 if none."""
@@ -615,17 +643,14 @@ class WaveTankEnv(gym.Env):
         info = {
             "time": float(self.model.time),
             "particles": int(self.model.n_particles),
-            "wave_height": float(self._height),
-            "target_height": float(self.target_height),
-            "target_period": float(self.target_period),
             "piston_position": float(self.motion_source.position(self.model.time)),
             "piston_velocity": float(self.motion_source.velocity(self.model.time)),
             "piston_target": float(self._last_target),
             "reward_active": bool(self.model.time >= self.t_reward - 1e-9),
-            "delay": float(self.delay),
             "tier": self.tier,
             "probe_models": dict(self._probe_models),
             "replay": self._replay is not None,
+            **self._task_info(),
         }
         if self.timing_info:
             info["wall_time"] = float(wall)

@@ -48,6 +48,26 @@ from .linear import DEFAULT_MIN_PERIOD, LinearTank
 IMAGE_WEIGHT_FLOOR = 1e-6
 
 
+def image_distances(probes: Sequence[Probe], depth: float, length: float, max_time: float,
+                    reflection: float = 1.0, g: float = G) -> list[tuple[int, float, float]]:
+    """The images a reflecting tank sums: (probe index, or -1 for the wave arriving back at the paddle,
+    distance from the piston (m), weight R^n), each kept while its wave can arrive within ``max_time`` at
+    the fastest linear speed sqrt(g h) and the reflections leave it more than IMAGE_WEIGHT_FLOOR."""
+    c0 = math.sqrt(g * depth)
+    n_max = int(math.ceil(c0 * max_time / (2.0 * length))) + 1
+    out = []
+    for j, p in enumerate(probes):
+        for n in range(n_max + 1):
+            for d, power in ((2 * n * length + p.x, n), (2 * (n + 1) * length - p.x, n + 1)):
+                if (d / c0 <= max_time + 1e-9 and reflection ** power >= IMAGE_WEIGHT_FLOOR) or n == 0:
+                    out.append((j, d, reflection ** power))
+    for n in range(1, n_max + 1):
+        d = 2 * n * length
+        if d / c0 <= max_time + 1e-9 and reflection ** n >= IMAGE_WEIGHT_FLOOR:
+            out.append((-1, d, reflection ** n))
+    return out
+
+
 class ReflectingTank(WaveModel):
     """The linear tier with a wall at x = ``length`` reflecting ``reflection`` of the wave (0 to 1).
 
@@ -72,20 +92,12 @@ class ReflectingTank(WaveModel):
                 raise ValueError(f"probe {p.name!r} at x = {p.x:g} m is outside the tank (0, {length:g}) m")
         self.length, self.reflection, self.max_time = float(length), float(reflection), float(max_time)
         self.g = float(g)
-        c0 = math.sqrt(self.g * self.depth)
-        n_max = int(math.ceil(c0 * self.max_time / (2.0 * self.length))) + 1
-        inner, weights = [], []  # (probe index or -1 for the paddle arrival, inner probe, weight)
-        for j, p in enumerate(self.probes):
-            for n in range(n_max + 1):
-                for d, power in ((2 * n * self.length + p.x, n), (2 * (n + 1) * self.length - p.x, n + 1)):
-                    if (d / c0 <= self.max_time + 1e-9 and self.reflection ** power >= IMAGE_WEIGHT_FLOOR) or n == 0:
-                        inner.append(Probe(f"{p.name}_image{len(inner)}", p.kind, d, p.z))
-                        weights.append((j, self.reflection ** power))
-        for n in range(1, n_max + 1):
-            d = 2 * n * self.length
-            if d / c0 <= self.max_time + 1e-9 and self.reflection ** n >= IMAGE_WEIGHT_FLOOR:
-                inner.append(Probe(f"paddle_image{n}", "elevation", d))
-                weights.append((-1, self.reflection ** n))
+        inner, weights = [], []  # (probe index or -1 for the paddle arrival, weight)
+        for j, d, w in image_distances(self.probes, self.depth, self.length, self.max_time, self.reflection, self.g):
+            p = self.probes[j] if j >= 0 else None
+            name = f"{p.name}_image{len(inner)}" if p is not None else f"paddle_image{len(inner)}"
+            inner.append(Probe(name, p.kind, d, p.z) if p is not None else Probe(name, "elevation", d))
+            weights.append((j, w))
         n_out = len(self.probes) + 1
         self._weights = np.zeros((len(inner), n_out))
         for i, (j, w) in enumerate(weights):
