@@ -234,3 +234,78 @@ def far_gauge(scene):
     if not gauges:
         raise ValueError(f"scene {scene.name!r} has no elevation probe")
     return max(gauges, key=lambda q: q.x)
+
+
+# --- the basin tasks' classical baselines (task="sea_state", task="absorb") ---------------------------
+class SeaStateCalibration:
+    """The lab's loop for ``task="sea_state"``, one episode per run: play the drive, measure the far
+    probe's spectrum over one repeat period once every component has arrived, correct the gains
+    (:mod:`wavegym.calibration`), play the corrected drive in the next episode.
+
+    Use an episode of at least :attr:`episode_seconds` (the arrival plus one repeat period).
+    """
+
+    name = "calibration"
+
+    def __init__(self, target, depth: float, probe_x: float, dt: float, components: int = 60, seed: int = 0,
+                 relax: float = 1.0, min_period: float | None = None):
+        from wavegym.calibration import CalibrationDrive, arrival_time, band_top, repeat_period_for
+        from wavegym.models.linear import DEFAULT_MIN_PERIOD
+
+        repeat = repeat_period_for(target.tp, dt, components)
+        self.drive = CalibrationDrive(target, depth, repeat, ramp_time=3.0 * target.tp, seed=seed,
+                                      f_max=band_top(target, DEFAULT_MIN_PERIOD if min_period is None else min_period))
+        self.relax = float(relax)
+        self.t_measure = arrival_time(self.drive, probe_x)
+        self.episode_seconds = self.t_measure + repeat
+        self.runs: list = []
+
+    def action(self, env) -> np.ndarray:
+        """The drive's position where the next step ends, as a fraction of the stroke."""
+        u = env.unwrapped
+        return np.array([float(self.drive.position(u.next_step_end)) / u.stroke], dtype=np.float32)
+
+    def correct(self, env):
+        """After an episode: measure it and correct the drive for the next; returns the measurement."""
+        from wavegym.calibration import corrected_gains, measure
+
+        t, eta = env.unwrapped.gauge_series()
+        m = measure(t, eta, self.drive, self.t_measure)
+        self.runs.append(m)
+        self.drive = self.drive.with_gains(corrected_gains(self.drive, m, self.relax))
+        return m
+
+
+class AWASController:
+    """The elevation-feedback absorber for ``task="absorb"``, written against the observation only.
+
+    The paddle follows the target path plus the correction of :class:`wavegym.models.reflecting.AWAS`
+    (u_c = -sqrt(g/h) eta_arriving, pulled back to the target path over ``drift_time``), with the
+    arriving wave read from the face gauge less the paddle's own rise: (eta_face - u sqrt(h/g)) / 2.
+    ``absorb=False`` plays the target path alone (the unabsorbed reference).
+    """
+
+    name = "awas"
+
+    def __init__(self, env, drift_time: float | None = 10.0, absorb: bool = True):
+        from wavegym.models.reflecting import AWAS
+
+        u = env.unwrapped
+        self.index = u.observation_index
+        self.stroke, self.vmax = u.stroke, u.vmax
+        self.eta_scale = 0.5 * u.height_scale
+        self.dt = u.control_interval
+        self.rise = math.sqrt(u.depth / theory.G)
+        self.awas = AWAS(u.depth, drift_time=drift_time)
+        self.absorb = bool(absorb)
+
+    def action(self, obs) -> np.ndarray:
+        i = self.index
+        xi_now, xi_next = float(obs[i["target_now"]]) * self.stroke, float(obs[i["target_next"]]) * self.stroke
+        if not self.absorb:
+            return np.array([xi_next / self.stroke], dtype=np.float32)
+        x, u = float(obs[i["piston_position"]]) * self.stroke, float(obs[i["piston_velocity"]]) * self.vmax
+        face = float(obs[i["face"]][-1]) * self.eta_scale
+        arriving = 0.5 * (face - u * self.rise)
+        target = x + (xi_next - xi_now) + self.awas.correction(arriving, x, xi_now) * self.dt
+        return np.array([min(1.0, max(-1.0, target / self.stroke))], dtype=np.float32)

@@ -269,13 +269,14 @@ class AbsorbEnv(WaveTankEnv):
     |-----------------------|----------------------------------------------------------------------|---------|
     | ``2n + 2``            | H* / H_max                                                           | [0, 1]  |
     | ``2n + 3``            | T* / the scene's period                                              | [0, 10] |
-    | ``2n + 4``            | the incident wave's height at the probes (2 / A_I) / H_max           | [0, 10] |
+    | ``2n + 4``            | the incident wave's height at the probes (2 A_I) / H_max             | [0, 10] |
     | ``2n + 5 .. 3n + 4``  | the elevation at the paddle face, one per interval, / (H_max / 2)     | +/-10   |
     | ``3n + 5``            | xi*(now) / stroke_limit                                              | [-1, 1] |
     | ``3n + 6``            | xi*(the next step's end) / stroke_limit                              | [-1, 1] |
 
     The face gauge reads the paddle's own rise and the arriving wave doubled by the face,
-    u sqrt(h / g) + 2 eta_arriving (:func:`wavegym.models.reflecting.face_gauge`).
+    u sqrt(h / g) + 2 eta_arriving (:func:`wavegym.models.reflecting.face_gauge`).  The indices shift
+    down by n for a scene without a pressure probe; :attr:`observation_index` names every entry.
 
     ## Reward
 
@@ -357,6 +358,15 @@ class AbsorbEnv(WaveTankEnv):
     def _window_seconds(self) -> float:
         return max(ABSORB_WINDOW_PERIODS, self.reward_periods) * self.target_period
 
+    @property
+    def observation_index(self) -> dict:
+        """Where each entry of the observation lies (an index, or a slice for a history)."""
+        n, n_p = self.history, self._n_p
+        i = n + n_p
+        return {"eta": slice(0, n), "pressure": slice(n, n + n_p), "piston_position": i, "piston_velocity": i + 1,
+                "target_height": i + 2, "target_period": i + 3, "incident_height": i + 4,
+                "face": slice(i + 5, i + 5 + n), "target_now": i + 5 + n, "target_next": i + 6 + n}
+
     # --- observation, reward, info -----------------------------------------------------------------
     def face_elevation(self) -> tuple[np.ndarray, np.ndarray]:
         """(t, the paddle-face gauge) at every output sample."""
@@ -364,7 +374,7 @@ class AbsorbEnv(WaveTankEnv):
 
         t, arriving = self.model.paddle_arrival()
         u = np.asarray(self.motion_source.velocity(t), dtype=float)
-        return t, np.array([face_gauge(self.depth, ui, ai, self._g) for ui, ai in zip(u, arriving)])
+        return t, face_gauge(self.depth, u, arriving, self._g)
 
     def _task_bounds(self) -> tuple[list, list]:
         n = self.history

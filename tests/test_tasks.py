@@ -1,0 +1,166 @@
+"""WaveTank-v0's basin tasks: task="sea_state" and task="absorb" on the linear tier, with their classical
+baselines played through the env (the calibration loop, AWAS)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from scipy import signal
+
+import wavegym  # noqa: F401  (registers WaveTank-v0)
+from agents.baselines import AWASController, SeaStateCalibration
+from wavegym.calibration import HS_TOLERANCE, TP_TOLERANCE, SeaState, read_tp
+from wavegym.env.tasks import AbsorbEnv, SeaStateEnv, make
+from wavegym.plan import build_model, plan
+from wavegym.scene import load_scene
+
+
+def _short_training(length: float):
+    sc = load_scene("training")
+    return dataclasses.replace(sc, tank=dataclasses.replace(sc.tank, length=length))
+
+
+def test_an_unknown_task_is_refused_with_the_near_name():
+    with pytest.raises(ValueError, match="did you mean 'sea_state'"):
+        gym.make("WaveTank-v0", task="sea_stat", model="linear")
+
+
+def test_sea_state_targets_the_tank_cannot_make_are_refused_in_one_line():
+    with pytest.raises(Exception, match="choose Tp >=") as e:
+        make("sea_state", scene="training", model="linear", target_hs=0.02, target_tp=0.5)
+    assert "\n" not in str(e.value)
+    with pytest.raises(Exception, match="break") as e:
+        make("sea_state", scene="training", model="linear", target_hs=(0.02, 0.2), target_tp=1.0)
+    assert "\n" not in str(e.value)
+    with pytest.raises(ValueError, match="task='height'"):
+        make("sea_state", scene="training", model="linear", target_height=0.03)
+
+
+def _play(env, cal):
+    env.reset(seed=0)
+    total, info, truncated = 0.0, {}, False
+    for _ in range(env.unwrapped.max_steps):
+        _, r, _, truncated, info = env.step(cal.action(env))
+        total += r
+    assert truncated
+    return total, info
+
+
+def test_the_calibration_loop_through_the_env_meets_the_model_test_tolerances():
+    """The lab's loop, one episode per run: episode 1 plays inverse Biesel on the repeat period's
+    frequencies and the env's actuator (targets every 0.1 s, velocity and acceleration limits) makes the
+    probe's Hs miss (measured -4.5 % by the exact projection); episode 2 plays the corrected drive: a
+    third of the error or less.  Then an 80 s episode of each drive, judged by the env's own summary
+    (Welch, Read's Tp): the corrected drive within Hs 5 % and Tp 2.5 % (measured +0.1 %, -1.2 %; band
+    error 0.033, reward 0.97 at the end), the uncorrected one's band error larger.  The summary is
+    scipy's Welch spectrum of the same record, to round-off."""
+    target = SeaState(0.03, 1.0, 3.3)
+    sc = load_scene("training")
+    cal = SeaStateCalibration(target, sc.depth, 2.75, sc.output.dt, components=40, seed=3)
+    first_drive = cal.drive
+    env = gym.make("WaveTank-v0", task="sea_state", scene=sc, model="linear", target_hs=target.hs,
+                   target_tp=target.tp, episode_seconds=cal.episode_seconds)
+    runs = []
+    for _ in range(2):
+        _play(env, cal)
+        runs.append(cal.correct(env))
+    first, second = runs
+    assert first.hs_error < -0.02
+    assert abs(second.hs_error) <= HS_TOLERANCE and abs(second.tp_error) <= TP_TOLERANCE
+    assert abs(second.hs_error) < 0.3 * abs(first.hs_error) and second.band_error < 0.5 * first.band_error
+
+    long = gym.make("WaveTank-v0", task="sea_state", scene=sc, model="linear", target_hs=target.hs,
+                    target_tp=target.tp, episode_seconds=80.0)
+    r_cal, calibrated = _play(long, cal)
+    summary = calibrated["sea_state"]
+    assert summary["within_tolerance"] and abs(summary["hs_error"]) < HS_TOLERANCE
+    assert abs(summary["tp_error"]) < TP_TOLERANCE and summary["band_error"] < 0.1
+    cal.drive = first_drive
+    r_raw, raw = _play(long, cal)
+    assert raw["sea_state"]["band_error"] > summary["band_error"] and r_cal > r_raw
+
+    u = long.unwrapped
+    _play(long, cal.__class__(target, sc.depth, 2.75, sc.output.dt, components=40, seed=3))
+    t, eta = u.gauge_series()
+    rec = eta[t >= u.t_record - 1e-9]
+    summary = u.measured_sea_state()
+    nseg = int(rec.size / (1 + (summary["segments"] - 1) * 0.5))
+    f, psd = signal.welch(rec, fs=1 / u.dt_out, window="hann", nperseg=nseg, noverlap=nseg - round(nseg / 2),
+                          detrend="constant", scaling="density")
+    assert summary["hs"] == pytest.approx(4 * math.sqrt(np.sum(psd) * (f[1] - f[0])), rel=1e-9)
+    assert summary["tp"] == pytest.approx(read_tp(f, psd), rel=1e-9)
+
+
+def test_the_sea_state_observation_holds_the_band_energies_of_the_record():
+    """With a record of pure target-spectrum energy the band entries would be 1; here: each entry is the
+    periodogram's band energy over the target's, recomputed from the gauge series."""
+    env = make("sea_state", scene="training", model="linear", target_hs=0.03, target_tp=1.0, episode_seconds=30)
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(env.max_steps):
+        obs, r, _, _, info = env.step([rng.uniform(-0.2, 0.2)])
+    assert env.observation_space.contains(obs)
+    t, eta = env.gauge_series()
+    rec = eta[t >= env.t_record - 1e-9]
+    f, psd = signal.periodogram(rec, fs=1 / env.dt_out, window="hann", detrend="constant", scaling="density")
+    df = f[1] - f[0]
+    energy = np.array([np.sum(psd[(f >= a) & (f < b)]) * df for a, b in zip(env.band_edges[:-1], env.band_edges[1:])])
+    np.testing.assert_allclose(obs[-env.bands:], np.clip(energy / env.target_band_energy, 0, 10), rtol=1e-5)
+    err = np.sum(np.abs(energy - env.target_band_energy)) / np.sum(env.target_band_energy)
+    assert r == pytest.approx(max(0.0, 1.0 - err), abs=1e-9)
+    assert info["hs"] == pytest.approx(4 * np.std(rec), rel=1e-9)
+    # the target spectrum's band energies hold most of m0 = (Hs/4)^2 (0.6 to 2 fp)
+    assert 0.85 < np.sum(env.target_band_energy) / (0.03 / 4) ** 2 < 1.0
+
+
+def test_a_far_wall_scene_plans_the_reflecting_linear_tank():
+    sc = AbsorbEnv.reflecting_scene(_short_training(5.0))
+    p = plan(sc, model="linear")
+    assert p.tier == "linear" and any("far wall" in r for r in p.reasons)
+    assert not any("far-wall" in w or "far wall" in w for w in p.warnings)
+    m = build_model(p, sc)
+    assert type(m).__name__ == "ReflectingTank" and m.length == 5.0
+    assert [q.name for q in sc.probes] == ["eta", "p_bottom", "absorb_pair"]
+    # the pair gauge a quarter wavelength before the far-field probe
+    from wavegym.theory import wavelength
+
+    assert sc.probes[2].x == pytest.approx(2.75 - 0.25 * float(wavelength(1.0, 0.3)))
+
+
+def test_absorb_refuses_the_sph_tier_and_a_damping_zone_in_one_line():
+    with pytest.raises(ValueError, match="linear tier"):
+        make("absorb", scene="training", model="sph")
+    sc = load_scene("training")
+    damped = dataclasses.replace(sc, numerics=dataclasses.replace(sc.numerics, damping_length=1.0))
+    with pytest.raises(Exception, match="damping_length") as e:
+        make("absorb", scene=damped)
+    assert "\n" not in str(e.value)
+
+
+def _absorb_episode(env, controller):
+    obs, _ = env.reset(seed=0)
+    rewards = []
+    for _ in range(env.max_steps):
+        obs, r, _, _, info = env.step(controller.action(obs))
+        rewards.append(r)
+    return info, float(np.sum(rewards))
+
+
+def test_awas_through_the_env_halves_the_incident_waves_error_without_drift():
+    """A 5 m tank with a wall: the paddle playing the target path re-reflects the wall's wave (the
+    incident wave at the probes off the target's by about its own size); AWAS, reading only the
+    observation (the face gauge, the piston, the target path), halves that error and keeps the paddle's
+    mean within 2 % of the target amplitude.  Measured: incident error 1.12 open, 0.45 with AWAS."""
+    env = make("absorb", scene=_short_training(5.0), target_height=0.04, control_interval=0.02,
+               episode_seconds=30)
+    plain, r_plain = _absorb_episode(env, AWASController(env, absorb=False))
+    awas, r_awas = _absorb_episode(env, AWASController(env))
+    assert plain["incident_error"] > 0.8 and plain["re_reflection"] > 0.9
+    assert awas["incident_error"] < 0.5 * plain["incident_error"]
+    assert awas["re_reflection"] < 0.8 * plain["re_reflection"]
+    a = env._target_amplitude
+    assert abs(awas["paddle_mean"]) < 0.02 * a
+    assert r_awas > r_plain
