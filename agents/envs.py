@@ -49,8 +49,15 @@ def env_class():
 
 
 def env_parameters() -> dict[str, inspect.Parameter]:
-    """The keyword arguments WaveTankEnv's constructor accepts."""
-    return dict(inspect.signature(env_class().__init__).parameters)
+    """The keyword arguments WaveTank-v0 accepts: ``task`` and every task's constructor's."""
+    from wavegym.env.tasks import TASKS, make
+
+    params = dict(inspect.signature(make).parameters)
+    for cls in TASKS.values():
+        params.update({k: p for k, p in inspect.signature(cls.__init__).parameters.items()
+                       if p.kind != inspect.Parameter.VAR_KEYWORD})
+    params.pop("kwargs", None)
+    return params
 
 
 def split_env_kwargs(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -37,10 +37,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-SYMPLECTIC_STEPS = 50
-VERLET_STEPS = 30
-#: the run with mDBC (free slip), Fickian shifting and the velocity filter, Symplectic
-MDBC_STEPS = 30
+#: every step sorts (sort_every = 1), so each run passes every kernel of a step this many times; the
+#: simulator runs Python per thread (about 2 s a step on a 2-core machine): the long run is marked slow
+SYMPLECTIC_STEPS = 20
+VERLET_STEPS = 12
+#: the run with mDBC (free slip), Fickian shifting and the velocity filter, Symplectic; the filter's rate
+#: makes it run every few steps (FILTER_EPS / rate, about 4 steps here)
+MDBC_STEPS = 12
 LONG_STEPS = 400
 
 POS_TOL = 1e-9  # m
@@ -60,7 +63,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # ------------------------------------------------------------------------------
 #: the numerics of each run's tank (besides the scheme)
 NUMERICS = {"sym": {}, "ver": {}, "mdb": dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian",
-                                           velocity_filter=50.0)}
+                                           velocity_filter=200.0)}
 
 
 def _config(scheme, **numerics):
@@ -68,25 +71,26 @@ def _config(scheme, **numerics):
     from wavegym.sph.config import SPHConfig
 
     return SPHConfig(length=0.12, depth=0.1, dp=0.01, boundary_layers=2, wall_height=0.1, piston_travel=0.02,
-                     settle_time=0.0, output_dt=0.004, cfl=0.4, scheme=scheme,
+                     settle_time=0.0, output_dt=0.0008, cfl=0.4, scheme=scheme,
                      probes=(Probe("eta_6cm", "elevation", 0.06), Probe("p_bottom_6cm", "pressure", 0.06, 0.0),
                              Probe("p_wall", "pressure", 0.11, 0.03)), **numerics)
 
 
 class _Piston:
-    """x = a sin(om t) with a linear ramp over the first period."""
+    """x = a sin(om t) with a linear ramp over ``ramp`` s: a short ramp, so that the fluid moves more
+    than 0.05 dp within the runs' few steps (a few ms) and the comparison means something."""
 
-    def __init__(self, a=0.01, period=0.1):
-        self.a, self.om, self.T = a, 2 * np.pi / period, period
+    def __init__(self, a=0.01, period=0.1, ramp=0.005):
+        self.a, self.om, self.ramp = a, 2 * np.pi / period, ramp
 
     def position(self, t):
-        return self.a * min(max(t, 0.0) / self.T, 1.0) * np.sin(self.om * t)
+        return self.a * min(max(t, 0.0) / self.ramp, 1.0) * np.sin(self.om * t)
 
     def velocity(self, t):
         if t <= 0:
             return 0.0
-        if t < self.T:
-            return self.a * (np.sin(self.om * t) / self.T + t / self.T * self.om * np.cos(self.om * t))
+        if t < self.ramp:
+            return self.a * (np.sin(self.om * t) / self.ramp + t / self.ramp * self.om * np.cos(self.om * t))
         return self.a * self.om * np.cos(self.om * t)
 
 

@@ -161,6 +161,33 @@ def test_awas_through_the_env_halves_the_incident_waves_error_without_drift():
     assert plain["incident_error"] > 0.8 and plain["re_reflection"] > 0.9
     assert awas["incident_error"] < 0.5 * plain["incident_error"]
     assert awas["re_reflection"] < 0.8 * plain["re_reflection"]
-    a = env._target_amplitude
+    a = env.target_amplitude
     assert abs(awas["paddle_mean"]) < 0.02 * a
     assert r_awas > r_plain
+
+
+def test_the_learned_absorbers_zero_action_is_awas_and_its_action_moves_the_paddle_by_its_scale():
+    from agents.absorb import MAX_RESIDUAL, AWASResidual, absorb_env
+
+    tank = {"length": 5.0, "depth": 0.3, "period": 1.0, "height": 0.04}
+    wrapped = AWASResidual(tank, episode_seconds=6.0)
+    obs, _ = wrapped.reset(seed=0)
+    env = absorb_env(tank, 6.0)
+    awas = AWASController(env)
+    obs_ref, _ = env.reset(seed=0)
+    for _ in range(env.max_steps):
+        obs, r, _, _, info = wrapped.step([0.0])
+        obs_ref, r_ref, _, _, info_ref = env.step(awas.action(obs_ref))
+        np.testing.assert_array_equal(obs, obs_ref)
+        assert r == r_ref
+    # a full action adds MAX_RESIDUAL x A to the paddle's next target
+    wrapped.reset(seed=0)
+    x0 = wrapped.env.motion.applied_position
+    wrapped.step([1.0])
+    base = absorb_env(tank, 6.0)
+    base_awas = AWASController(base)
+    o, _ = base.reset(seed=0)
+    base.step(base_awas.action(o))
+    assert wrapped.env.motion.target - base.motion.target == pytest.approx(
+        MAX_RESIDUAL * wrapped.env.target_amplitude, rel=1e-5)
+    assert x0 == 0.0

@@ -352,6 +352,11 @@ class AbsorbEnv(WaveTankEnv):
         self._reference = open_tank.samples()
 
     @property
+    def target_amplitude(self) -> float:
+        """The target path's piston amplitude A (m): Biesel's for H* at T*."""
+        return self._target_amplitude
+
+    @property
     def t_reward(self) -> float:
         return self.gauge.x / float(group_velocity(self.target_period, self.depth)) + self._window_seconds()
 

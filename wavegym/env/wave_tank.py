@@ -182,6 +182,12 @@ class WaveTankEnv(gym.Env):
     Every argument is checked before anything is built.  Costs per reset and
     step are measured in ``docs/environment.md``.
 
+    ## Tasks
+
+    ``gym.make("WaveTank-v0", task=...)``: ``"height"`` (this class, the default), ``"sea_state"`` and
+    ``"absorb"`` (:mod:`wavegym.env.tasks`, subclasses that keep the probes' and the piston's entries
+    and replace the rest of the observation, the reward and the info).
+
     ## Version History
 
     * v0: the initial version.  The ``reward`` argument (``"zero_crossing"``) was added
@@ -194,7 +200,8 @@ class WaveTankEnv(gym.Env):
       A scene without ``[numerics]`` runs the ``wave`` preset (``docs/scenes.md``); the shipped
       scenes' values are unchanged by it.  The bed sensor takes the dynamic pressure's curvature
       over half a depth each side: the default scene's bed reading moves by up to a few per cent
-      of its dynamic part.
+      of its dynamic part.  The ``task`` argument (``"height"`` by default, unchanged) was added with
+      ``"sea_state"`` and ``"absorb"``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
