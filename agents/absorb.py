@@ -1,15 +1,22 @@
-"""A learned absorber for ``task="absorb"``: PPO on a correction to AWAS, trained on randomised tanks.
+"""Learned absorbers for ``task="absorb"``, trained with PPO on randomised tanks (linear tier).
 
-    python -m agents.absorb train --out runs/agents/absorb_ppo [--steps N] [--seed S] [--fresh]
-    python -m agents.absorb evaluate --model runs/agents/absorb_ppo/final_model.zip --out DIR
+    python -m agents.absorb train --agent tuning --out runs/agents/absorb_tuning [--steps N] [--seed S] [--fresh]
+    python -m agents.absorb evaluate --model runs/agents/absorb_tuning/final_model.zip --out DIR
 
-The policy acts through :class:`AWASResidual`: the paddle's next target is AWAS's
-(:class:`agents.baselines.AWASController`) plus ``max_residual`` x the target amplitude x the action,
-so a zero action is AWAS.  Each training episode draws a tank (:data:`TRAIN_TANKS`: wall distance,
-depth, target period and height) on the linear tier; the evaluation runs the open loop, AWAS and the
-policy on the training ranges' corners and on held-out tanks outside them (:data:`HELD_OUT_TANKS`) and
-writes ``absorb_agents.json`` and ``absorb_agents.md``.  Training is resumable: the newest checkpoint in
-``--out`` is loaded and the run goes on to ``--steps``.
+Two ways for a policy to act, each a Gymnasium env around the task:
+
+* :class:`AbsorberTuning` (``--agent tuning``): every :data:`DECISION_SECONDS` the policy sets the
+  AWAS controller's gain (2^a, 1/2 to 2) and its lead (0 to 2 control steps of extrapolation of the
+  arriving wave), from what the tank and the target are and the separation's errors so far: a
+  frequency-dependent absorber learnt from rewards, where AWAS's sqrt(g/h) is the shallow-water gain.
+* :class:`AWASResidual` (``--agent residual``): a per-step residual added to AWAS's next paddle target;
+  tried and not kept (``docs/notes/basin-tasks-env.md``).
+
+Each training episode draws a tank (:data:`TRAIN_TANKS`: wall distance, depth, target period and
+height); the evaluation runs the open loop, AWAS and the policy on the training ranges' corners and on
+held-out tanks outside them (:data:`HELD_OUT_TANKS`) and writes ``absorb_agents.json`` and
+``absorb_agents.md``.  Training is resumable: the newest checkpoint in ``--out`` is loaded and the run
+goes on to ``--steps``.
 """
 from __future__ import annotations
 
@@ -89,16 +96,76 @@ class AWASResidual(gym.Env):
         return self._obs, r, term, trunc, info
 
 
-def _ppo(env, seed: int):
+#: the tuning policy decides this often (s); its decision holds for the steps in between
+DECISION_SECONDS = 1.0
+
+
+class AbsorberTuning(gym.Env):
+    """The absorbing task with the AWAS controller's gain and lead set by the action every DECISION_SECONDS.
+
+    Action (2,) in [-1, 1]: gain = 2^a0, lead = 1 + a1 control steps.  Observation: T* / 1 s, h / 0.3 m,
+    H* / 0.05 m, the incident error, the re-reflection and the paddle's mean over A so far (the task's
+    info), the last action and the episode's elapsed fraction.  Reward: the task's mean reward over the
+    decision's control steps.  ``tank``: fixed, or None to draw one per reset from TRAIN_TANKS.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, tank: dict | None = None, episode_seconds: float = EPISODE_SECONDS):
+        self.fixed = tank
+        self.episode_seconds = float(episode_seconds)
+        self.observation_space = gym.spaces.Box(-10.0, 10.0, (9,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.env = absorb_env(tank or {k: v[0] for k, v in TRAIN_TANKS.items()}, self.episode_seconds)
+
+    def _features(self, info: dict, action) -> np.ndarray:
+        e = self.env
+        return np.clip(np.array([e.target_period / 1.0, e.depth / 0.3, e.target_height / 0.05,
+                                 info.get("incident_error", 1.0), info.get("re_reflection", 0.0),
+                                 info.get("paddle_mean", 0.0) / e.target_amplitude, action[0], action[1],
+                                 e.steps_taken / e.max_steps], dtype=np.float32), -10, 10)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if self.fixed is None:
+            self.env = absorb_env({k: float(self.np_random.uniform(*v)) for k, v in TRAIN_TANKS.items()},
+                                  self.episode_seconds)
+        self.controller = AWASController(self.env)
+        self._obs, info = self.env.reset(seed=seed)
+        self.per_decision = max(1, int(round(DECISION_SECONDS / self.env.control_interval)))
+        return self._features(info, (0.0, 0.0)), info
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+        self.controller.gain, self.controller.lead = 2.0 ** a[0], 1.0 + a[1]
+        rewards, info, truncated = [], {}, False
+        for _ in range(self.per_decision):
+            self._obs, r, _, truncated, info = self.env.step(self.controller.action(self._obs))
+            rewards.append(r)
+            if truncated:
+                break
+        return self._features(info, a), float(np.mean(rewards)), False, truncated, info
+
+
+#: the agents by name: (env class, PPO arguments)
+AGENTS = {
+    "tuning": (AbsorberTuning, dict(learning_rate=3e-4, n_steps=240, batch_size=60, n_epochs=10, gamma=0.9,
+                                    gae_lambda=0.95, clip_range=0.2, ent_coef=0.0,
+                                    policy_kwargs={"net_arch": [32, 32], "log_std_init": -1.0})),
+    "residual": (AWASResidual, dict(learning_rate=3e-4, n_steps=600, batch_size=200, n_epochs=10, gamma=0.95,
+                                    gae_lambda=0.95, clip_range=0.2, ent_coef=0.0,
+                                    policy_kwargs={"net_arch": [64, 64], "log_std_init": -2.5})),
+}
+
+
+def _ppo(agent: str, env, seed: int):
     from stable_baselines3 import PPO
 
-    return PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0, learning_rate=3e-4, n_steps=600,
-               batch_size=200, n_epochs=10, gamma=0.95, gae_lambda=0.95, clip_range=0.2, ent_coef=0.0,
-               policy_kwargs={"net_arch": [64, 64], "log_std_init": -2.5})
+    return PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **AGENTS[agent][1])
 
 
-def train(out: Path, steps: int, seed: int = 0, fresh: bool = False) -> Path:
-    """PPO on AWASResidual over drawn tanks; checkpoints every episode's worth of updates; resumable."""
+def train(out: Path, steps: int, seed: int = 0, fresh: bool = False, agent: str = "tuning") -> Path:
+    """PPO on the agent's env over drawn tanks; checkpoints as it goes; resumable."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.monitor import Monitor
@@ -106,17 +173,17 @@ def train(out: Path, steps: int, seed: int = 0, fresh: bool = False) -> Path:
     out = Path(out)
     ckpts = out / "checkpoints"
     ckpts.mkdir(parents=True, exist_ok=True)
-    env = Monitor(AWASResidual(), str(out / "monitor"), override_existing=fresh)
+    env = Monitor(AGENTS[agent][0](), str(out / "monitor"), override_existing=fresh)
     done, latest = 0, None
     if not fresh:
         for p in ckpts.glob("absorb_*_steps.zip"):
             n = int(p.stem.split("_")[1])
             if n > done:
                 done, latest = n, p
-    model = PPO.load(latest, env=env, device="cpu") if latest else _ppo(env, seed)
+    model = PPO.load(latest, env=env, device="cpu") if latest else _ppo(agent, env, seed)
     if done < steps:
         model.learn(total_timesteps=steps - done, reset_num_timesteps=latest is None,
-                    callback=CheckpointCallback(3000, str(ckpts), name_prefix="absorb"))
+                    callback=CheckpointCallback(240, str(ckpts), name_prefix="absorb"))
     final = out / "final_model.zip"
     model.save(final)
     return final
@@ -150,16 +217,18 @@ def evaluate(model_path: Path | None, out: Path) -> dict:
             awas = AWASController(env)
             row["awas"] = episode(env, awas.action)
             if policy is not None:
-                wrapped = AWASResidual(tank, EVAL_SECONDS)
-                obs, _ = wrapped.reset(seed=0)
-                rewards, info = [], {}
-                for _ in range(wrapped.env.max_steps):
+                tuned = AbsorberTuning(tank, EVAL_SECONDS)
+                obs, _ = tuned.reset(seed=0)
+                rewards, info, truncated, gains = [], {}, False, []
+                while not truncated:
                     a, _ = policy.predict(obs, deterministic=True)
-                    obs, r, _, _, info = wrapped.step(a)
+                    obs, r, _, truncated, info = tuned.step(a)
                     rewards.append(r)
+                    gains.append((tuned.controller.gain, tuned.controller.lead))
                 row["agent"] = {"incident_error": info["incident_error"], "re_reflection": info["re_reflection"],
-                                "paddle_mean_over_A": info["paddle_mean"] / wrapped.env.target_amplitude,
-                                "reward": float(np.mean(rewards))}
+                                "paddle_mean_over_A": info["paddle_mean"] / tuned.env.target_amplitude,
+                                "reward": float(np.mean(rewards)), "gain": float(np.mean([g for g, _ in gains])),
+                                "lead": float(np.mean([d for _, d in gains]))}
             rows.append(row)
             print(json.dumps(row), flush=True)
     out = Path(out)
@@ -196,6 +265,7 @@ def main(argv=None) -> int:
     t.add_argument("--steps", type=int, default=60_000)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--fresh", action="store_true")
+    t.add_argument("--agent", choices=tuple(AGENTS), default="tuning")
     e = sub.add_parser("evaluate")
     e.add_argument("--model", default=None)
     e.add_argument("--out", required=True)
@@ -203,7 +273,7 @@ def main(argv=None) -> int:
     if args.cmd == "train":
         if args.steps < 1:
             ap.error(f"--steps: expected a positive number, got {args.steps}")
-        print(train(Path(args.out), args.steps, args.seed, args.fresh))
+        print(train(Path(args.out), args.steps, args.seed, args.fresh, args.agent))
     else:
         evaluate(None if args.model is None else Path(args.model), Path(args.out))
     return 0

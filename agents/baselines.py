@@ -282,12 +282,15 @@ class AWASController:
     The paddle follows the target path plus the correction of :class:`wavegym.models.reflecting.AWAS`
     (u_c = -sqrt(g/h) eta_arriving, pulled back to the target path over ``drift_time``), with the
     arriving wave read from the face gauge less the paddle's own rise: (eta_face - u sqrt(h/g)) / 2.
+    ``gain`` scales the correction and ``lead`` extrapolates the arriving wave that many control steps
+    ahead (both as AWAS at 1 and 0; :class:`agents.absorb.AbsorberTuning` learns them per tank).
     ``absorb=False`` plays the target path alone (the unabsorbed reference).
     """
 
     name = "awas"
 
-    def __init__(self, env, drift_time: float | None = 10.0, absorb: bool = True):
+    def __init__(self, env, drift_time: float | None = 10.0, absorb: bool = True, gain: float = 1.0,
+                 lead: float = 0.0):
         from wavegym.models.reflecting import AWAS
 
         u = env.unwrapped
@@ -298,6 +301,8 @@ class AWASController:
         self.rise = math.sqrt(u.depth / theory.G)
         self.awas = AWAS(u.depth, drift_time=drift_time)
         self.absorb = bool(absorb)
+        self.gain, self.lead = float(gain), float(lead)
+        self._last_arriving = None
 
     def action(self, obs) -> np.ndarray:
         i = self.index
@@ -307,5 +312,7 @@ class AWASController:
         x, u = float(obs[i["piston_position"]]) * self.stroke, float(obs[i["piston_velocity"]]) * self.vmax
         face = float(obs[i["face"]][-1]) * self.eta_scale
         arriving = 0.5 * (face - u * self.rise)
-        target = x + (xi_next - xi_now) + self.awas.correction(arriving, x, xi_now) * self.dt
+        ahead = arriving if self._last_arriving is None else arriving + self.lead * (arriving - self._last_arriving)
+        self._last_arriving = arriving
+        target = x + (xi_next - xi_now) + self.gain * self.awas.correction(ahead, x, xi_now) * self.dt
         return np.array([min(1.0, max(-1.0, target / self.stroke))], dtype=np.float32)

@@ -191,3 +191,28 @@ def test_the_learned_absorbers_zero_action_is_awas_and_its_action_moves_the_padd
     assert wrapped.env.motion.target - base.motion.target == pytest.approx(
         MAX_RESIDUAL * wrapped.env.target_amplitude, rel=1e-5)
     assert x0 == 0.0
+
+
+def test_the_tuning_agents_actions_set_the_absorbers_gain_and_a_higher_gain_absorbs_more_at_kh_1_4():
+    """AbsorberTuning's action (0, -1) is AWAS itself (gain 1, no lead): its episode's reward is AWAS's
+    through the env.  In the 5 m tank at kh 1.37 a gain of 1.2 leaves less of the re-reflected wave
+    (measured incident error 0.216 at gain 1, 0.133 at 1.2): the shallow-water gain is not the best there,
+    which is what the agent can learn per tank."""
+    from agents.absorb import AbsorberTuning, absorb_env, episode
+
+    tank = {"length": 5.0, "depth": 0.3, "period": 1.0, "height": 0.04}
+    errors = {}
+    for gain in (1.0, 1.2):
+        tuned = AbsorberTuning(tank, episode_seconds=24.0)
+        tuned.reset(seed=0)
+        truncated, rewards, info = False, [], {}
+        while not truncated:
+            _, r, _, truncated, info = tuned.step([math.log2(gain), -1.0])
+            rewards.append(r)
+        errors[gain] = info["incident_error"]
+        if gain == 1.0:
+            env = absorb_env(tank, 24.0)
+            plain = episode(env, AWASController(env).action)
+            assert info["incident_error"] == pytest.approx(plain["incident_error"], rel=1e-12)
+            assert float(np.mean(rewards)) == pytest.approx(plain["reward"], rel=1e-9)
+    assert errors[1.2] < 0.75 * errors[1.0]
