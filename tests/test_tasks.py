@@ -138,6 +138,9 @@ def test_absorb_refuses_the_sph_tier_and_a_damping_zone_in_one_line():
     with pytest.raises(Exception, match="damping_length") as e:
         make("absorb", scene=damped)
     assert "\n" not in str(e.value)
+    env = make("absorb", scene=_short_training(5.0), episode_seconds=2.0)
+    with pytest.raises(ValueError, match="unknown reset option"):
+        env.reset(options={"replay": "stroke.txt"})
 
 
 def _absorb_episode(env, controller):

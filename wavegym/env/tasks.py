@@ -291,6 +291,9 @@ class AbsorbEnv(WaveTankEnv):
     ``"coupled"`` is refused).
     """
 
+    #: the paddle is the task's to drive: no replay
+    reset_options = ("target_height", "target_period")
+
     def __init__(self, *, scene=None, model: str = "auto", **kwargs):
         from ..scene import Scene, load_scene
 
