@@ -30,6 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.baselines import AWASController
+from wavegym.files import write_text_atomic
 
 #: (low, high) per tank parameter of a training episode: wall at L m, depth h m, target T s and H m
 TRAIN_TANKS = {"length": (4.0, 7.0), "depth": (0.25, 0.35), "period": (0.9, 1.2), "height": (0.02, 0.05)}
@@ -235,8 +236,8 @@ def evaluate(model_path: Path | None, out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     record = {"control_interval": CONTROL_INTERVAL, "episode_seconds": EVAL_SECONDS, "train_tanks": TRAIN_TANKS,
               "model": None if model_path is None else str(model_path), "rows": rows}
-    (out / "absorb_agents.json").write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
-    (out / "absorb_agents.md").write_text(markdown(record), encoding="utf-8")
+    write_text_atomic(out / "absorb_agents.json", json.dumps(record, indent=1) + "\n")
+    write_text_atomic(out / "absorb_agents.md", markdown(record))
     return record
 
 
@@ -293,7 +294,7 @@ def main(argv=None) -> int:
         print(train(Path(args.out), args.steps, args.seed, args.fresh, args.agent))
     elif args.cmd == "report":
         record = json.loads((Path(args.out) / "absorb_agents.json").read_text(encoding="utf-8"))
-        (Path(args.out) / "absorb_agents.md").write_text(markdown(record), encoding="utf-8")
+        write_text_atomic(Path(args.out) / "absorb_agents.md", markdown(record))
     else:
         evaluate(None if args.model is None else Path(args.model), Path(args.out))
     return 0
