@@ -77,8 +77,8 @@ def _config(scheme, **numerics):
 
 
 class _Piston:
-    """x = a sin(om t) with a linear ramp over ``ramp`` s: a short ramp, so that the fluid moves more
-    than 0.05 dp within the runs' few steps (a few ms) and the comparison means something."""
+    """x = a sin(om t) with a linear ramp over ``ramp`` s: the short runs' ramp is short, so that the
+    fluid moves more than 0.05 dp within their few steps (a few ms) and the comparison means something."""
 
     def __init__(self, a=0.01, period=0.1, ramp=0.005):
         self.a, self.om, self.ramp = a, 2 * np.pi / period, ramp
@@ -99,8 +99,9 @@ def _run_pair(scheme, n_steps, out, tag):
     from wavegym.sph.tank import SPHTank
 
     cfg = _config(scheme, **NUMERICS[tag])
-    cpu = SPHTank(cfg, motion=_Piston(), cache_dir=False)
-    gpu = SPHTank(cfg, motion=_Piston(), backend="cuda", cache_dir=False)
+    ramp = 0.1 if n_steps >= LONG_STEPS else 0.005  # the long run's gentle start, as docs/cuda.md records
+    cpu = SPHTank(cfg, motion=_Piston(ramp=ramp), cache_dir=False)
+    gpu = SPHTank(cfg, motion=_Piston(ramp=ramp), backend="cuda", cache_dir=False)
     out[f"{tag}_class"] = np.array(type(gpu.solver).__name__)
     out[f"{tag}_n"] = np.array(gpu.n_particles)
     # the sort of the initial (build-order) layout
