@@ -141,6 +141,16 @@ def test_absorb_refuses_the_sph_tier_and_a_damping_zone_in_one_line():
     env = make("absorb", scene=_short_training(5.0), episode_seconds=2.0)
     with pytest.raises(ValueError, match="unknown reset option"):
         env.reset(options={"replay": "stroke.txt"})
+    # gauges half a wavelength apart cannot separate the waves: refused when made, in one line
+    from wavegym.probes import Probe
+    from wavegym.theory import wavelength
+
+    sc = _short_training(5.0)
+    half = 0.5 * float(wavelength(1.0, 0.3))
+    sc = dataclasses.replace(sc, probes=tuple(sc.probes) + (Probe("near", "elevation", 2.75 - half),))
+    with pytest.raises(ValueError, match="0.05 < dx/L mod 0.5 < 0.45") as e:
+        make("absorb", scene=sc)
+    assert "\n" not in str(e.value)
 
 
 def _absorb_episode(env, controller):

@@ -305,6 +305,7 @@ class AbsorbEnv(WaveTankEnv):
         scene = scene if isinstance(scene, Scene) else load_scene(scene)
         super().__init__(scene=self.reflecting_scene(scene, kwargs.get("target_period")), model="linear", **kwargs)
         self._pair = self._pair_index()
+        self._check_spacing(self.target_period_default)
         self._target_motion = None
         self._reference = None
         self._absorb = {"incident_height": 0.0, "reflected_height": 0.0, "incident_error": 1.0,
@@ -332,6 +333,16 @@ class AbsorbEnv(WaveTankEnv):
             probes = tuple(probes) + (Probe("absorb_pair", ELEVATION, x),)
         return dataclasses.replace(scene, tank=tank, probes=tuple(probes))
 
+    def _check_spacing(self, period: float) -> None:
+        """The two gauges must separate waves of ``period``: Goda & Suzuki's 0.05 < dx/L mod 0.5 < 0.45."""
+        pair, far = self.scene.probes[self._pair], self.gauge
+        L = float(wavelength(period, self.depth))
+        frac = ((far.x - pair.x) / L) % 0.5
+        if not 0.05 < frac < 0.45:
+            raise ValueError(f"task='absorb': gauges {pair.name!r} ({pair.x:g} m) and {far.name!r} ({far.x:g} m) are "
+                             f"{far.x - pair.x:.4g} m apart, {frac:.3f} L mod L/2 at T = {period:g} s (L = {L:.4g} m): "
+                             "the separation needs 0.05 < dx/L mod 0.5 < 0.45; move a gauge or choose another period")
+
     def _pair_index(self) -> int:
         names = [p.name for p in self.scene.probes]
         others = [p for p in self.scene.probes if p.kind == ELEVATION and p.name != self.gauge.name]
@@ -343,6 +354,7 @@ class AbsorbEnv(WaveTankEnv):
         from ..theory import piston_stroke_for_height
 
         super()._draw_targets(options)
+        self._check_spacing(self.target_period)
         amplitude = 0.5 * float(piston_stroke_for_height(self.target_height, self.target_period, self.depth))
         self._target_motion = RegularMotion(self.target_period, amplitude, ramp_time=2.0 * self.target_period)
         self._target_amplitude = amplitude
