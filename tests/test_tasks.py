@@ -29,10 +29,10 @@ def test_an_unknown_task_is_refused_with_the_near_name():
 
 
 def test_sea_state_targets_the_tank_cannot_make_are_refused_in_one_line():
-    with pytest.raises(Exception, match="choose Tp >=") as e:
+    with pytest.raises(ValueError, match="target_tp 0.5 s: .*choose Tp >=") as e:
         make("sea_state", scene="training", model="linear", target_hs=0.02, target_tp=0.5)
     assert "\n" not in str(e.value)
-    with pytest.raises(Exception, match="break") as e:
+    with pytest.raises(ValueError, match="target_hs 0.2 m: .*break") as e:
         make("sea_state", scene="training", model="linear", target_hs=(0.02, 0.2), target_tp=1.0)
     assert "\n" not in str(e.value)
     with pytest.raises(ValueError, match="task='height'"):

@@ -128,8 +128,11 @@ class SeaStateEnv(WaveTankEnv):
         for hs in self.hs_range:
             for tp in self.tp_range:
                 for gamma in self.gamma_range:
-                    SeaState(hs, tp, gamma)
-                    check_target(SeaState(hs, tp, gamma), scene.depth, gauge.x, scene.piston, self._min_period)
+                    try:
+                        check_target(SeaState(hs, tp, gamma), scene.depth, gauge.x, scene.piston, self._min_period)
+                    except SceneError as e:  # the calibration's words name its CLI flags; here, the arguments
+                        raise ValueError(str(e).replace("--hs", "target_hs").replace("--tp", "target_tp")
+                                         .replace("--gamma", "target_gamma")) from None
         if episode_seconds is None:
             tp_max = self.tp_range[1]
             episode_seconds = self.record_start(gauge.x, scene.depth, tp_max) + EPISODE_RECORD_PERIODS * tp_max
