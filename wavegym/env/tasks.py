@@ -391,11 +391,13 @@ class AbsorbEnv(WaveTankEnv):
                 "face": slice(i + 5, i + 5 + n), "target_now": i + 5 + n, "target_next": i + 6 + n}
 
     # --- observation, reward, info -----------------------------------------------------------------
-    def face_elevation(self) -> tuple[np.ndarray, np.ndarray]:
-        """(t, the paddle-face gauge) at every output sample."""
+    def face_elevation(self, idx=None) -> tuple[np.ndarray, np.ndarray]:
+        """(t, the paddle-face gauge) at every output sample, or at the samples ``idx``."""
         from ..models.reflecting import face_gauge
 
         t, arriving = self.model.paddle_arrival()
+        if idx is not None:
+            t, arriving = t[idx], arriving[idx]
         u = np.asarray(self.motion_source.velocity(t), dtype=float)
         return t, face_gauge(self.depth, u, arriving, self._g)
 
@@ -408,8 +410,8 @@ class AbsorbEnv(WaveTankEnv):
         self._separate(t, v)
         last = len(t) - 1
         idx = np.maximum(last - self.stride * np.arange(self.history - 1, -1, -1), 0)
-        _, face = self.face_elevation()
-        face = np.clip(face[idx] / (0.5 * self.height_scale), -OBS_PROBE_LIMIT, OBS_PROBE_LIMIT)
+        _, face = self.face_elevation(idx)
+        face = np.clip(face / (0.5 * self.height_scale), -OBS_PROBE_LIMIT, OBS_PROBE_LIMIT)
         now, nxt = float(t[last]), self.next_step_end
         xi_t = np.clip(np.asarray(self._target_motion.position([now, nxt])) / self.stroke, -1.0, 1.0)
         head = np.clip([self.target_height / self.height_scale,
