@@ -35,6 +35,7 @@ import numpy as np
 
 from .files import temp_beside, unlink_quietly, write_text_atomic
 from .probes import ELEVATION, PRESSURE, Probe
+from .theory import G, RHO_WATER
 
 UNITS = {ELEVATION: "m", PRESSURE: "Pa"}
 
@@ -83,7 +84,7 @@ class ProbeCSV:
     """
 
     def __init__(self, path, probes: Sequence[Probe], append: bool = False, *, depth: Optional[float] = None,
-                 rho: float = 1000.0, g: float = 9.81, motion=None):
+                 rho: float = RHO_WATER, g: float = G, motion=None):
         self.path = Path(path)
         self.probes = tuple(probes)
         self.header = probe_header(self.probes)

@@ -29,7 +29,7 @@ from .interrupts import signal_name, signals_held
 from .outputs import (AnimationFrames, ProbeCSV, SnapshotSeries, animate, animation_problem, finite_rows,
                       make_summary, plot_probes, vtk_available, write_summary)
 from .scene import NoWaves
-from .theory import G
+from .theory import G, RHO_WATER
 from .throughput import record_from_run
 
 COMPLETED, INTERRUPTED, DIVERGED = "completed", "interrupted", "diverged"
@@ -414,7 +414,7 @@ class _Run:
         status, diverged, diverged_at = "running", None, None
         cfg = getattr(model, "config", None)
         csv = ProbeCSV(self.work / "probes.csv", scene.probes, depth=scene.depth,
-                       rho=cfg.rho0 if cfg is not None else getattr(model, "rho", 1000.0),
+                       rho=cfg.rho0 if cfg is not None else getattr(model, "rho", RHO_WATER),
                        g=cfg.gravity if cfg is not None else getattr(model, "g", G),
                        motion=getattr(model, "motion", None))
         written = 0

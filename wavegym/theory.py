@@ -17,7 +17,11 @@ import math
 
 import numpy as np
 
+#: gravity (m/s^2), fresh water's density (kg/m^3) and kinematic viscosity (m^2/s) near 20 C: the
+#: constants every tier, sensor and check uses
 G = 9.81
+RHO_WATER = 1000.0
+NU_WATER = 1.0e-6
 
 
 def _check_positive(name, v):
@@ -276,7 +280,7 @@ def velocity_factors_kz(omega, k, h, z):
     return _out(base * 0.5 * (up + down)), _out(base * 0.5 * (up - down))
 
 
-def linear_wave_kinematics(a, T, h, x, z, t, phase: float = 0.0, rho: float = 1000.0, g: float = G):
+def linear_wave_kinematics(a, T, h, x, z, t, phase: float = 0.0, rho: float = RHO_WATER, g: float = G):
     """Closed-form progressive linear (Airy) wave eta = a cos(omega t - k x + phase):
     (eta, u, w, p) at (x, z, t), z up from the bottom (0 <= z <= h), with
     u = a omega cosh kz / sinh kh cos(.), w = -a omega sinh kz / sinh kh sin(.) and the

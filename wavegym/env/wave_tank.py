@@ -23,7 +23,7 @@ from ..analysis import zero_crossing_waves
 from ..errors import SceneError, SimulationDiverged
 from ..motion import ControlledMotion
 from ..probes import ELEVATION, PRESSURE
-from ..theory import G, biesel_piston, group_velocity
+from ..theory import G, RHO_WATER, biesel_piston, group_velocity
 
 DEFAULT_CONTROL_INTERVAL = 0.1
 DEFAULT_HISTORY = 16
@@ -366,7 +366,7 @@ class WaveTankEnv(gym.Env):
         self._probe_models = dict(self.plan.probe_models)
         self.backend = self.plan.backend
         cfg = self.plan.sph_config
-        self._rho, self._g = (float(cfg.rho0), float(cfg.gravity)) if cfg is not None else (1000.0, G)
+        self._rho, self._g = (float(cfg.rho0), float(cfg.gravity)) if cfg is not None else (RHO_WATER, G)
         self._p_static = (self._rho * self._g * (self.depth - self.sensor.z)) if self.sensor else 0.0
 
     @property

@@ -45,7 +45,7 @@ import numpy as np
 from ..probes import Probe
 from ..sph.config import SPHConfig
 from ..sph.tank import SPHTank
-from ..theory import G
+from ..theory import G, RHO_WATER
 from .base import Motion, WaveModel
 from .kinematics import LinearKinematics, window_stations
 from .linear import (DEFAULT_TAPER, FilterHistory, LinearTank, TankLosses, _effective_cutoff, design_filters,
@@ -75,7 +75,7 @@ class InflowPiston:
         gain = 1.0 if losses is None else losses.transfer_gain
 
         def transfer(f, k):
-            eta = transfer_on_grid(f, k, self.x, self.depth, None, 1000.0, g, "elevation", losses)
+            eta = transfer_on_grid(f, k, self.x, self.depth, None, RHO_WATER, g, "elevation", losses)
             disp = np.full_like(eta, gain)  # long waves: the real piston's displacement, delayed
             wet = k > 0
             disp[wet] = eta[wet] / (1j * k[wet] * self.depth)

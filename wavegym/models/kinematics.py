@@ -66,6 +66,7 @@ import numpy as np
 
 from ..theory import (
     G,
+    RHO_WATER,
     dynamic_pressure_factor_kz,
     madsen_piston_correction,
     piston_transfer_kh,
@@ -205,7 +206,7 @@ class LinearKinematics:
         bound_terms: bool = True,
         pressure: bool = False,
         history: int = 16,
-        rho: float = 1000.0,
+        rho: float = RHO_WATER,
         g: float = G,
     ):
         t_start = _time.perf_counter()

@@ -59,6 +59,7 @@ import numpy as np
 from ..probes import ELEVATION, PRESSURE, Probe
 from ..theory import (
     G,
+    RHO_WATER,
     boundary_layer_decay_rate,
     dynamic_pressure_factor_kz,
     group_velocity,
@@ -164,7 +165,7 @@ def _quantity(quantity: str | None, z: float | None) -> str:
     return quantity
 
 
-def transfer_on_grid(f, k, x: float, depth: float, z: float | None = None, rho: float = 1000.0, g: float = G,
+def transfer_on_grid(f, k, x: float, depth: float, z: float | None = None, rho: float = RHO_WATER, g: float = G,
                      quantity: str | None = None, losses: TankLosses | None = None) -> np.ndarray:
     """:func:`transfer_function` on a frequency grid f (Hz) whose wavenumbers k are known."""
     quantity = _quantity(quantity, z)
@@ -182,7 +183,7 @@ def transfer_on_grid(f, k, x: float, depth: float, z: float | None = None, rho: 
     return resp
 
 
-def transfer_function(f, x: float, depth: float, z: float | None = None, rho: float = 1000.0, g: float = G,
+def transfer_function(f, x: float, depth: float, z: float | None = None, rho: float = RHO_WATER, g: float = G,
                       quantity: str | None = None, losses: TankLosses | None = None):
     """Complex response per unit piston displacement at frequencies f >= 0 (Hz), untapered.
 
@@ -260,7 +261,7 @@ def impulse_response(
     min_period: float = DEFAULT_MIN_PERIOD,
     max_period: float | None = None,
     taper: float = DEFAULT_TAPER,
-    rho: float = 1000.0,
+    rho: float = RHO_WATER,
     g: float = G,
     quantity: str | None = None,
     losses: TankLosses | None = None,
@@ -291,7 +292,7 @@ def linear_response(
     x: float,
     depth: float,
     z: float | None = None,
-    rho: float = 1000.0,
+    rho: float = RHO_WATER,
     g: float = G,
     min_period: float = DEFAULT_MIN_PERIOD,
     max_period: float | None = None,
@@ -465,7 +466,7 @@ class LinearTank(WaveModel):
         depth: float,
         output_dt: float = 0.02,
         motion: Motion | None = None,
-        rho: float = 1000.0,
+        rho: float = RHO_WATER,
         g: float = G,
         max_period: float | None = None,
         min_period: float = DEFAULT_MIN_PERIOD,

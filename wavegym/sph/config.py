@@ -14,6 +14,7 @@ CPU_LIST_BELOW = 32768
 from ..bodies import Obstacle
 from ..numerics import DIFFUSION_VARIANTS, SCHEMES, default
 from ..probes import Probe
+from ..theory import G, RHO_WATER
 
 __all__ = ["DIFFUSION_VARIANTS", "SCHEMES", "Obstacle", "SPHConfig"]
 
@@ -59,8 +60,8 @@ class SPHConfig:
     #: (e^-5 over 1 s)
     settle_beta: float = 5.0
     lattice_jitter: float = default("lattice_jitter")
-    gravity: float = 9.81
-    rho0: float = 1000.0
+    gravity: float = G
+    rho0: float = RHO_WATER
     gamma: float = 7.0
     #: |rho/rho0 - 1| beyond this is divergence
     max_density_ratio: float = 0.2

@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..theory import G, RHO_WATER
 from .cache import CaseCache
 from .table5 import CaseSpec, analyse_record, build_scene
 
@@ -168,7 +169,7 @@ def drift_rows(results: Sequence[dict], window_periods: float = 4.0) -> list[dic
             jp = names.index("p_bottom")
             row["p_bottom_first_2s"] = float(np.mean(v[t <= 2.0, jp]))
             row["p_bottom_last_2s"] = float(np.mean(v[t >= t[-1] - 2.0, jp]))
-            row["p_hydrostatic"] = 1000.0 * 9.81 * r["h"]
+            row["p_hydrostatic"] = RHO_WATER * G * r["h"]
         rows.append(row)
     rows.sort(key=lambda d: (d["scene"], -d["dp"]))
     return rows
@@ -289,7 +290,7 @@ def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: flo
     from ..sph.tank import SPHTank
     from ..scene import load_scene
 
-    from .table5 import with_numerics
+    from ..scene import with_numerics
 
     scene = load_scene("kobe_T1.95_A16.5_h1.10")
     if numerics:

@@ -338,7 +338,7 @@ def pressure_profile(t, v, probes, case: DecayCase, lay: Layout, col: dict) -> d
     except ValueError as e:
         out["note"] = str(e)
         return out
-    rho, g = 1000.0, theory.G
+    rho, g = theory.RHO_WATER, theory.G
     levels = []
     for p in probes:
         if p.kind != PRESSURE:
@@ -682,6 +682,6 @@ def write_report(out) -> Path:
 def parse_numerics(text: str) -> dict:
     if not text:
         return {}
-    from .table5 import parse_numerics as pn
+    from ..numerics import parse_numerics as pn
 
     return dict(pn(text))

@@ -104,7 +104,7 @@ def analyse(path: Path, folder: Path) -> dict:
             continue
         t0, t1 = windows[q.name]
         p1 = first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)[0]
-        implied = 1000.0 * theory.G * a1_at[q.x] * float(theory.dynamic_pressure_factor(T, h, q.z))
+        implied = theory.RHO_WATER * theory.G * a1_at[q.x] * float(theory.dynamic_pressure_factor(T, h, q.z))
         sensors.append({"probe": q.name, "x": q.x, "first_harmonic_pa": p1, "implied_pa": implied,
                         "ratio": p1 / implied})
     cost = summary.get("cost", {})

@@ -23,6 +23,7 @@ from typing import Optional, Sequence
 
 from .. import theory
 from ..files import write_text_atomic
+from ..plan import TIERS
 from ..reference import KOBE
 from .table5 import PAPER_SPH_GPU_HOURS, PAPER_SPH_MAX_ERROR, PAPER_SPH_MEAN_ERROR, table5_scenes
 
@@ -31,7 +32,7 @@ OWN_REFERENCE_BOUND_PCT = 3.0
 #: the CPU time a case may take on a 2-core machine
 CASE_CPU_LIMIT_S = 3600.0
 #: water's kinematic viscosity at the basin's temperature (m^2/s)
-WATER_VISCOSITY = 1.0e-6
+WATER_VISCOSITY = theory.NU_WATER
 
 
 def basin_loss_factor(T: float, h: float, x: float = KOBE.gauge_x, width: float = KOBE.width,
@@ -116,7 +117,7 @@ def summary(table: Sequence[dict]) -> dict:
     out["cpu_s_total"] = sum(cpu)
     out["cpu_s_max"] = max(cpu) if cpu else None
     out["over_cpu_limit"] = [t["scene"] for t in table if (t["cpu_s"] or 0.0) > CASE_CPU_LIMIT_S]
-    out["tiers"] = {tier: sum(t["tier"] == tier for t in table) for tier in ("linear", "coupled", "sph")}
+    out["tiers"] = {tier: sum(t["tier"] == tier for t in table) for tier in TIERS}
     out["outside_own_bound"] = [t["scene"] for t in done
                                 if t["own_pct"] is not None and abs(t["own_pct"]) > OWN_REFERENCE_BOUND_PCT]
     return out

@@ -31,8 +31,6 @@ from ..probes import ELEVATION, PRESSURE, Probe
 from ..sph.config import SPHConfig
 from ..sph.tank import SPHTank
 
-G = 9.81
-RHO0 = 1000.0
 
 #: Martin & Moyce (1952), Phil. Trans. R. Soc. A 244, 312-324, column of width a
 #: and height 2a (n^2 = 2), a = 2.25 in: surge-front position Z = x/a at the
