@@ -46,6 +46,7 @@ import numpy as np
 from agents import rollout
 from agents.baselines import IntegralHeightController, InverseBieselController, make_baseline
 from agents.train import algorithm_class, load_config, make_env
+from wavegym.plan import TIERS
 
 NOMINAL_TANK = {"gain": 1.0, "loss_per_wavelength": 0.0}
 
@@ -74,7 +75,7 @@ def scene_with_numerics(cfg, scene: str | None, numerics: dict):
     """The evaluation's scene (``scene`` or the config's [env].scene) with keys of its [numerics]
     replaced by ``numerics``, checked as the scene file's would be."""
     from wavegym.scene import load_scene
-    from wavegym.validation.table5 import with_numerics
+    from wavegym.scene import with_numerics
 
     return with_numerics(load_scene(scene or cfg["env"].get("scene")), dict(numerics))
 
@@ -301,7 +302,7 @@ def main(argv=None) -> int:
     ap.add_argument("--run", type=Path, help="a training run folder (config.toml, final_model.zip)")
     ap.add_argument("--model-file", type=Path, help="a model .zip (default: RUN/final_model.zip)")
     ap.add_argument("--config", help="agent config, a file or a shipped one's name (default: RUN/config.toml)")
-    ap.add_argument("--tier", choices=("linear", "sph"), help="model tier (default: the run's)")
+    ap.add_argument("--tier", choices=TIERS, help="model tier (default: the run's)")
     ap.add_argument("--scene", help="scene (default: the run's)")
     ap.add_argument("--targets", type=float, nargs="+", default=None, help="target heights (m)")
     ap.add_argument("--episode-seconds", type=float, default=None, help="episode length (default: the run's)")
@@ -331,7 +332,7 @@ def main(argv=None) -> int:
         return 0
     numerics = None
     if args.numerics:
-        from wavegym.validation.table5 import parse_numerics
+        from wavegym.numerics import parse_numerics
 
         try:
             numerics = dict(parse_numerics(args.numerics))

@@ -10,9 +10,8 @@ import pytest
 from wavegym import plan as planmod
 from wavegym import theory
 from wavegym.errors import SceneError
-from wavegym.validation.table5 import with_numerics
 from wavegym.plan import build_model, estimate_particles, plan, read_throughput
-from wavegym.scene import load_scene, parse_scene
+from wavegym.scene import load_scene, parse_scene, with_numerics
 from wavegym.sph.config import CPU_LIST_BELOW
 
 G = 9.81

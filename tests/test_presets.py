@@ -10,12 +10,12 @@ from pathlib import Path
 import pytest
 
 from wavegym import numerics
+from wavegym.numerics import parse_numerics
 from wavegym import plan as planmod
 from wavegym.errors import SceneError
 from wavegym.plan import plan
-from wavegym.scene import load_scene, parse_scene
+from wavegym.scene import load_scene, parse_scene, with_numerics
 from wavegym.throughput import record, record_from_run
-from wavegym.validation.table5 import parse_numerics, with_numerics
 
 HELDOUT = Path(__file__).resolve().parent.parent / "configs" / "heldout"
 

@@ -12,6 +12,7 @@ import pytest
 
 from wavegym import theory
 from wavegym.errors import SceneError
+from wavegym.numerics import parse_numerics
 from wavegym.cli import main
 from wavegym.reference import PAPER_NUMERICS, load_table5
 from wavegym.validation import cache as vcache
@@ -89,7 +90,7 @@ def test_spec_round_trip_and_keys():
 
 
 def test_numerics_override():
-    num = T.parse_numerics("diffusion=fourtakas, coefh=1.2")
+    num = parse_numerics("diffusion=fourtakas, coefh=1.2")
     assert num == (("coefh", 1.2), ("diffusion", "fourtakas"))
     a = T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", 0.04, numerics=num)
     assert T.CaseSpec.from_dict(a.to_dict()) == a
@@ -108,10 +109,10 @@ def test_numerics_override():
     for bad, words in (("coefh=9", "coefh must be <= 3"), ("coefx=1", "did you mean 'coefh'"),
                        ("diffusion=foo", "diffusion must be one of")):
         with pytest.raises(SceneError, match=words):
-            T.build_scene(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", numerics=T.parse_numerics(bad)))
+            T.build_scene(T.CaseSpec("kobe_T1.15_A16.5_h0.40", "sph", numerics=parse_numerics(bad)))
     for bad in ("coefh", "coefh=1,coefh=2", ""):
         with pytest.raises(ValueError):
-            T.parse_numerics(bad)
+            parse_numerics(bad)
 
 
 def test_numerics_bad_for_any_case_fails_before_a_run(tmp_path, capsys):
@@ -226,7 +227,7 @@ def test_decay_fit():
 def test_hydrostatic_coarse():
     """The still 1.1 m tank at depth/dp = 10 with the paper's numerics (coefh 2, Molteni) and
     with the Kobe scenes' (coefh 1.5 settled at 1.2, the velocity filter, Fourtakas)."""
-    paper = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=T.parse_numerics(PAPER_NUMERICS))
+    paper = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=parse_numerics(PAPER_NUMERICS))
     assert paper["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
     assert paper["diffusion"] == "molteni" and paper["coefh"] == 2.0
     # the bottom sensor reads low: the Molteni diffusion drains the density next to the bottom, more the

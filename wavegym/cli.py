@@ -99,7 +99,8 @@ def _scene_with_numerics(scene, text: Optional[str]):
     """The scene with --numerics applied, checked as the scene file's [numerics] would be."""
     if not text:
         return scene
-    from .validation.table5 import parse_numerics, with_numerics
+    from .numerics import parse_numerics
+    from .scene import with_numerics
 
     try:
         return with_numerics(scene, dict(parse_numerics(text)))

@@ -228,3 +228,29 @@ def default(name: str):
     """SPHConfig's value of numerics key ``name`` when it is built without a scene (the field's default:
     a scene's value comes from its preset, :func:`preset_value`)."""
     return BY_NAME[name].default
+
+
+def parse_numerics(text: str) -> tuple:
+    """``"coefh=1.2,diffusion=fourtakas"`` -> sorted ((key, value), ...); numbers as floats.
+
+    The form of ``--numerics`` and of a validation case's numerics.  Keys and ranges are checked
+    by the scene reader when the scene is built (``scene.with_numerics``); here only the shape
+    ``key=value`` is.
+    """
+    out = {}
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        key, eq, value = item.partition("=")
+        key, value = key.strip(), value.strip()
+        if not eq or not key or not value:
+            raise ValueError(f"expected key=value, got {item!r}")
+        if key in out:
+            raise ValueError(f"{key!r} given twice")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            out[key] = value
+    if not out:
+        raise ValueError(f"expected key=value[,key=value...], got {text!r}")
+    return tuple(sorted(out.items()))

@@ -52,7 +52,9 @@ from .throughput import BENCH_COEFH
 from .throughput import path as throughput_path
 from .throughput import read_entry as read_throughput_entry
 
-MODELS = ("sph", "linear", "coupled", "auto")
+#: the model tiers, cheapest first; "auto" asks the planner to choose among them
+TIERS = ("linear", "coupled", "sph")
+MODELS = TIERS + ("auto",)
 #: the tier ``wavegym run``/``plan`` and ``WaveTank-v0`` use when no model is named.  plan() itself
 #: defaults to "sph": called from code it answers what the SPH run of a scene needs (the
 #: validation and the benchmarks ask for that tier), while users get the cheapest tier that fits
@@ -718,7 +720,7 @@ def steady_rule(scene: Scene, wave: Optional[Wave], run_time: float) -> Decision
             if p.kind == ELEVATION:
                 amplitudes[p.name] = a
             elif p.kind == PRESSURE:
-                amplitudes[p.name] = 1000.0 * theory.G * a * theory.dynamic_pressure_factor(T, h, p.z)
+                amplitudes[p.name] = theory.RHO_WATER * theory.G * a * theory.dynamic_pressure_factor(T, h, p.z)
     return Decision((windows, amplitudes), warnings=warnings)
 
 

@@ -767,3 +767,10 @@ def load_scene(name_or_path: Union[str, Path, None] = None) -> Scene:
     except OSError as e:
         raise SceneError(f"{source}: cannot read the scene file: {e.strerror or e}") from None
     return parse_scene(text, source=source, base_dir=path.resolve().parent, default_name=path.stem)
+
+
+def with_numerics(scene, changes: dict):
+    """The scene with keys of its [numerics] replaced, checked as the scene file's would be."""
+    merged = {k: v for k, v in dataclasses.asdict(scene.numerics).items() if v is not None}
+    merged.update(changes)
+    return dataclasses.replace(scene, numerics=read_numerics(f"{scene.name} with --numerics", merged, scene.tank))

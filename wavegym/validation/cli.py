@@ -36,7 +36,7 @@ def _command_line() -> str:
 def _numerics_arg(text) -> tuple:
     """--numerics KEY=V,... as ((key, value), ...); () when not given."""
     from ..errors import SceneError
-    from .table5 import parse_numerics
+    from ..numerics import parse_numerics
 
     if not text:
         return ()
@@ -211,6 +211,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     ab.add_argument("--out", type=Path, default=DEFAULT_OUT / "absorb",
                     help=f"output folder (default {DEFAULT_OUT / 'absorb'})")
 
+    dx = sub.add_parser("docs", help="the measured figures in README.md and docs/ written from their records",
+                        description="Rewrites every generated block of README.md and docs/*.md from the committed "
+                                    "records it names (wavegym/validation/docs.py); --check only names the stale "
+                                    "ones and exits 1 if there are any.")
+    dx.add_argument("--check", action="store_true", help="change nothing; exit 1 if a block is stale")
+
     bc = sub.add_parser("bench-chart", help="particle-steps/s against particle count from `wavegym bench --json`",
                         description="Reads one or more JSON files written by the benchmark's --json/--out.")
     bc.add_argument("bench_json", nargs="+", type=Path)
@@ -221,14 +227,35 @@ def run(args: argparse.Namespace) -> int:
     what = getattr(args, "validate_command", None)
     if what is None:
         print("wavegym validate: choose one of table5, report, convergence, hydrostatic, checks, chart, bench-chart, "
-              "obstacle, obstacle-tiers, tier-map, decay, window, heldout, absorb "
+              "obstacle, obstacle-tiers, tier-map, decay, window, heldout, absorb, docs "
               "(wavegym validate -h)", file=sys.stderr)
         return 2
     return {"table5": _table5, "report": _report, "convergence": _convergence, "hydrostatic": _hydrostatic,
             "checks": _checks, "chart": _chart,
             "bench-chart": _bench_chart, "obstacle": _obstacle, "obstacle-tiers": _obstacle_tiers,
             "tier-map": _tier_map, "decay": _decay, "window": _window, "heldout": _heldout,
-            "absorb": _absorb}[what](args)
+            "absorb": _absorb, "docs": _docs}[what](args)
+
+
+def _docs(args) -> int:
+    from . import docs
+
+    root = docs.checkout_root()
+    if root is None:
+        print("wavegym validate docs: the docs and their records are in a source checkout, not an installed package",
+              file=sys.stderr)
+        return 2
+    try:
+        stale = docs.update(root, check=args.check)
+    except docs.DocsError as e:
+        print(f"wavegym validate docs: {e}", file=sys.stderr)
+        return 2
+    if args.check:
+        for f in stale:
+            print(f"stale: {f} (run `wavegym validate docs`)")
+        return 1 if stale else 0
+    print("\n".join(f"rewrote {f}" for f in stale) or "every generated block is current")
+    return 0
 
 
 def _heldout(args) -> int:

@@ -28,7 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence
 
+from ..plan import TIERS
 from ..reference import load_table5
+from ..scene import with_numerics
 from .cache import CaseCache, cache_key, code_version
 
 #: name of the Table 5 gauge (elevation, 24.6 m) in the shipped Kobe scenes
@@ -135,31 +137,6 @@ def numerics_tag(pairs) -> str:
     return "-".join(f"{v}" if isinstance(v, str) else f"{k}{v:g}" for k, v in sorted(pairs))
 
 
-def parse_numerics(text: str) -> tuple:
-    """``"coefh=1.2,diffusion=fourtakas"`` -> sorted ((key, value), ...); numbers as floats.
-
-    Keys and ranges are checked by the scene reader when the spec's scene is built; here
-    only the shape ``key=value`` is.
-    """
-    out = {}
-    for item in (t.strip() for t in text.split(",")):
-        if not item:
-            continue
-        key, eq, value = item.partition("=")
-        key, value = key.strip(), value.strip()
-        if not eq or not key or not value:
-            raise ValueError(f"expected key=value, got {item!r}")
-        if key in out:
-            raise ValueError(f"{key!r} given twice")
-        try:
-            out[key] = float(value)
-        except ValueError:
-            out[key] = value
-    if not out:
-        raise ValueError(f"expected key=value[,key=value...], got {text!r}")
-    return tuple(sorted(out.items()))
-
-
 def gauge_name(x: float) -> str:
     return f"g{round(x * 100):04d}"
 
@@ -180,15 +157,6 @@ def build_scene(spec: CaseSpec):
     return scene
 
 
-def with_numerics(scene, changes: dict):
-    """The scene with keys of its [numerics] replaced, checked as the scene file's would be."""
-    from ..scene import read_numerics
-
-    merged = {k: v for k, v in dataclasses.asdict(scene.numerics).items() if v is not None}
-    merged.update(changes)
-    return dataclasses.replace(scene, numerics=read_numerics(f"{scene.name} with --numerics", merged, scene.tank))
-
-
 def case_params(spec: CaseSpec, scene=None) -> dict:
     """What a case's result depends on besides the code: the spec and the scene it expands to."""
     scene = build_scene(spec) if scene is None else scene
@@ -199,7 +167,7 @@ def case_params(spec: CaseSpec, scene=None) -> dict:
 
 def spec_key(spec: CaseSpec, scene=None) -> tuple[str, str, dict]:
     """(cache key, code version, params) of a spec."""
-    tier = spec.model if spec.model in ("linear", "coupled") else "sph"
+    tier = spec.model if spec.model in TIERS else "sph"  # "auto": the SPH code fingerprint covers the planner
     version = code_version(tier)
     params = case_params(spec, scene)
     return cache_key(params, version), version, params

@@ -156,7 +156,7 @@ def setup(case: str, dp: float, numerics: Optional[dict] = None):
     nothing run.  Bad numerics, a window without room for the gauges, raise a one-line error."""
     from ..plan import FRONT_MARGIN_PERIODS, plan as make_plan
     from ..scene import RegularWaves, load_scene
-    from .table5 import with_numerics
+    from ..scene import with_numerics
 
     scene = load_scene(case)
     if not isinstance(scene.waves, RegularWaves):
