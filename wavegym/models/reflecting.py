@@ -39,7 +39,7 @@ import numpy as np
 
 from ..motion import PistonMotion
 from ..probes import PRESSURE, Probe
-from ..theory import G
+from ..theory import G, RHO_WATER
 from .base import Motion, WaveModel
 from .linear import DEFAULT_MIN_PERIOD, LinearTank
 
@@ -79,7 +79,7 @@ class ReflectingTank(WaveModel):
 
     def __init__(self, probes: Sequence[Probe], depth: float, length: float, max_time: float,
                  reflection: float = 1.0, output_dt: float = 0.02, motion: Optional[Motion] = None,
-                 rho: float = 1000.0, g: float = G, min_period: float = DEFAULT_MIN_PERIOD):
+                 rho: float = RHO_WATER, g: float = G, min_period: float = DEFAULT_MIN_PERIOD):
         super().__init__(probes, depth, output_dt)
         if not (math.isfinite(length) and length > 0):
             raise ValueError(f"length must be positive and finite, got {length!r}")
@@ -112,6 +112,8 @@ class ReflectingTank(WaveModel):
                                             for p in self.probes], [0.0]])
         self._static_in = static
         self.n_images = len(inner)
+        self._out = np.empty((1024, n_out))  # the probes' and the paddle's combined readings so far
+        self._n_combined = 0
 
     # --- contract ------------------------------------------------------------------------
     @property
@@ -131,13 +133,24 @@ class ReflectingTank(WaveModel):
 
     def reset(self) -> None:
         self._tank.reset()
+        self._n_combined = 0
 
     def advance(self, t_end: float) -> None:
         self._tank.advance(t_end)
 
     def _combined(self) -> tuple[np.ndarray, np.ndarray]:
+        """The images summed into the probes' readings, each sample once: a control loop reads the
+        record every step, and re-summing all of it would make an episode quadratic in its length."""
         t, v = self._tank.samples()
-        return t, (v - self._static_in) @ self._weights + self._static_out
+        n, done = len(t), min(self._n_combined, len(t))
+        if self._out.shape[0] < n:
+            grown = np.empty((max(n, 2 * self._out.shape[0]), self._out.shape[1]))
+            grown[:done] = self._out[:done]
+            self._out = grown
+        if done < n:
+            self._out[done:n] = (v[done:n] - self._static_in) @ self._weights + self._static_out
+        self._n_combined = n
+        return t, self._out[:n].copy()
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         t, v = self._combined()
