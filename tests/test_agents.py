@@ -412,3 +412,34 @@ def test_sac_from_the_shipped_config_builds_learns_and_checkpoints(tmp_path):
     obs, _ = env.reset(seed=3)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
+
+
+def test_sph_evaluation_records_resume_and_pool_the_seeds(tmp_path):
+    """An episode record is read back when its settings match and run again when they differ; the report
+    pools every record of a controller (mean and worst error, episodes that held the target)."""
+    from agents import sph_evaluation as sev
+
+    cfg = load_config(PPO_CONFIG)
+    rec, ran = sev.play(cfg, "inverse_biesel", "", None, "training", 0.05, 12.0, tmp_path, tier="linear",
+                        log=lambda *_: None)
+    assert ran and abs(rec["episode"]["rel_error"]) < 0.05 and rec["episode"]["cpu_seconds"] > 0
+    again, ran = sev.play(cfg, "inverse_biesel", "", None, "training", 0.05, 12.0, tmp_path, tier="linear",
+                          log=lambda *_: None)
+    assert not ran and again == rec
+    (tmp_path / sev.record_name("training", "inverse_biesel", "", 0.05)).write_text("{torn")
+    _, ran = sev.play(cfg, "inverse_biesel", "", None, "training", 0.05, 12.0, tmp_path, tier="linear",
+                      log=lambda *_: None)
+    assert ran  # a torn record is run again, not read
+    # the report over hand-made records of two seeds: the pooled figures
+    for run, target, err, t5 in (("s0", 0.03, 0.02, 10.0), ("s0", 0.06, -0.08, None), ("s1", 0.03, 0.04, 14.0)):
+        r = {"settings": sev.episode_settings("training", "policy", run, target, 30.0, "m" + run),
+             "env": {"particles": 4524}, "episode": {"height_m": target * (1 + err), "rel_error": err,
+                                                      "settle_time_s": t5, "cpu_seconds": 100.0}}
+        (tmp_path / sev.record_name("training", "policy", run, target)).write_text(json.dumps(r))
+    sev.report(tmp_path)
+    rows = {r["controller"]: r for r in json.loads((tmp_path / "report.json").read_text())}
+    pol = rows["policy"]
+    assert pol["episodes"] == 3 and pol["seeds"] == 2 and pol["held"] == 2
+    assert pol["mean_abs_error"] == pytest.approx((0.02 + 0.08 + 0.04) / 3) and pol["max_abs_error"] == 0.08
+    assert pol["mean_t5_s"] == pytest.approx(12.0) and pol["max_t5_s"] is None  # one episode never held it
+    assert "| policy | 3 (2) |" in (tmp_path / "report.md").read_text().replace("training (4,524 particles) ", "")
