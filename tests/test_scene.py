@@ -11,7 +11,7 @@ import pytest
 from wavegym import numerics as numerics_schema
 from wavegym import theory
 from wavegym.errors import SceneError
-from wavegym.scene import (DEFAULT_SCENE_TOML, NoWaves, RecordWaves, RegularWaves, SpectrumWaves, list_scenes,
+from wavegym.scene import (NoWaves, RecordWaves, RegularWaves, SpectrumWaves, list_scenes,
                            load_scene, parse_scene, shipped_scene_dir)
 
 BASE = textwrap.dedent("""\
@@ -132,7 +132,7 @@ def test_default_scene_is_the_training_scene_under_another_name():
             d.pop(key)
     assert a == b
     assert load_scene("default").name == "default"
-    assert parse_scene(DEFAULT_SCENE_TOML).probes == training.probes
+    assert default.probes == training.probes and default.source == "<embedded default scene>"
 
 
 def test_shipped_scenes_are_reachable_from_the_package():

@@ -46,55 +46,12 @@ DEFAULT_STILL_DURATION = 2.0
 
 EMBEDDED_NAME = "default"
 
-#: The scene ``wavegym run`` uses when no scene is named.  It is a copy of
-#: configs/training.toml kept here so that it works from any install; it is
-#: sized to run end to end with SPH in a few minutes on 2 CPU cores (about
-#: 4,500 particles at dp = 2 cm, about 11 s of waves).  At that resolution the
-#: wave height spans only ~4 particles: the wave arrives at the gauge with 0.97
-#: of the linear height, its bed pressure 5 % low (docs/notes/velocity-filter.md).
-DEFAULT_SCENE_TOML = """\
-[scene]
-name = "default"
-description = "Compact demo tank: 0.3 m deep, 1 s waves, gauge two wavelengths from the piston"
-
-[tank]
-length = 8.0
-depth = 0.3
-
-[piston]
-stroke_limit = 0.15
-velocity_limit = 0.5
-acceleration_limit = 4.0
-
-[[probes]]
-name = "eta"
-kind = "elevation"
-x = 2.75
-
-[[probes]]
-name = "p_bottom"
-kind = "pressure"
-x = 2.75
-z = 0.0
-
-[waves]
-type = "regular"
-period = 1.0
-amplitude = 0.03
-ramp_periods = 2.0
-
-[output]
-dt = 0.02
-steady_cycles = 6
-
-[numerics]
-# the "wave" preset (docs/scenes.md) with a sound speed of 14 sqrt(g h): 0.7 of the preset's steps,
-# the density within 1 % (docs/notes/training-numerics.md), at the CFL of 0.25 its records were made at
-preset = "wave"
-dp = 0.02
-coefsound = 14.0
-cfl = 0.25
-"""
+#: The scene ``wavegym run`` uses when no scene is named: the shipped training scene
+#: (configs/training.toml, package data of every install) under this name and description.  It is
+#: sized to run end to end with SPH in minutes on 2 CPU cores (about 4,500 particles at dp = 2 cm,
+#: about 11 s of waves); what it measures at its gauge is in the README.
+DEFAULT_SOURCE_SCENE = "training"
+EMBEDDED_DESCRIPTION = "Compact demo tank: 0.3 m deep, 1 s waves, gauge two wavelengths from the piston"
 
 
 # --- the scene's parts -------------------------------------------------------------
@@ -744,8 +701,13 @@ def load_scene(name_or_path: Union[str, Path, None] = None) -> Scene:
     """Load a scene: None or "default" for the embedded default scene, a shipped
     scene's name (``"kobe_T1.95_A33.0_h0.40"``, see :func:`list_scenes`), or a path."""
     if name_or_path is None or (isinstance(name_or_path, str) and name_or_path == EMBEDDED_NAME):
-        return parse_scene(DEFAULT_SCENE_TOML, source="<embedded default scene>", base_dir=Path.cwd(),
-                           default_name=EMBEDDED_NAME)
+        d = shipped_scene_dir()
+        if d is None or not (d / f"{DEFAULT_SOURCE_SCENE}.toml").is_file():
+            raise SceneError(f"the default scene is the shipped {DEFAULT_SOURCE_SCENE}.toml, which this install "
+                             "lacks: reinstall wavegym, or name a scene file")
+        text = (d / f"{DEFAULT_SOURCE_SCENE}.toml").read_text(encoding="utf-8")
+        scene = parse_scene(text, source="<embedded default scene>", base_dir=Path.cwd())
+        return dataclasses.replace(scene, name=EMBEDDED_NAME, description=EMBEDDED_DESCRIPTION)
     if isinstance(name_or_path, Path) or _looks_like_path(str(name_or_path)) or Path(name_or_path).is_file():
         path = Path(name_or_path)
     else:
