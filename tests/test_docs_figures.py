@@ -23,7 +23,8 @@ def test_every_generated_block_is_what_its_records_give():
 
 def _copy_records(tmp_path):
     for rel in (docs.LINEAR_TABLE5, docs.AUTO_TABLE5, docs.DEFAULT_SCENE_RECORD, f"{docs.BENCH}/bench_1thread.json",
-                f"{docs.BENCH}/bench_2threads.json", f"{docs.BENCH}/bench_env_2threads.json"):
+                f"{docs.BENCH}/bench_2threads.json", f"{docs.BENCH}/bench_env_2threads.json",
+                f"{docs.BENCH}/bench_env_vector.json"):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / rel, tmp_path / rel)
     (tmp_path / "docs" / "page.md").write_text("# page\n\n<!-- generated: speed -->\nold\n<!-- end generated -->\nrest\n")

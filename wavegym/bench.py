@@ -75,6 +75,8 @@ def _cases(quick: bool, backend: str = "cpu"):
 
 #: the scenes of the env cases (the quick run times the tiny one only)
 ENV_SCENES = ("tiny", "default")
+#: the default scene's vector-env case: this many envs of one solver thread each, in Gymnasium's async vector env
+VECTOR_ENVS = 2
 
 
 def run_env_case(scene: str, steps: int, repeat: int, backend: str = "cpu") -> dict:
@@ -166,6 +168,60 @@ def run_env_case(scene: str, steps: int, repeat: int, backend: str = "cpu") -> d
             "first_reset_cached_steps": cached_steps,
             "device": _device_name(backend),
         }
+
+
+def _one_thread_env(scene: str, cache: str):
+    """A vector env's worker: one solver thread, the bench's own settle cache."""
+    import numba
+
+    from .env.wave_tank import WaveTankEnv
+
+    numba.set_num_threads(1)
+    env = WaveTankEnv(scene=scene, model="sph")
+    env.model.cache_dir = Path(cache)
+    return env
+
+
+def run_vector_env_case(scene: str, n_envs: int, steps: int, repeat: int) -> dict:
+    """Time ``n_envs`` SPH envs of one scene in Gymnasium's async vector env, one solver thread each (what
+    an agent's SPH training runs): env steps per second over all of them, to set against one env whose
+    solver has every thread (the ``env_sph_SCENE`` case)."""
+    import functools
+    import tempfile
+
+    import gymnasium as gym
+    import numpy as np
+
+    with tempfile.TemporaryDirectory(prefix="wavegym-bench-") as cache:
+        vec = gym.vector.AsyncVectorEnv([functools.partial(_one_thread_env, scene, cache)] * n_envs,
+                                        context="spawn")  # a forked OpenMP runtime can hang its child
+        try:
+            vec.reset(seed=0)
+            k = 0
+
+            def act():
+                return np.full((n_envs, 1), math.sin(2 * math.pi * k * 0.1), dtype=np.float32)
+
+            vec.step(act())  # the workers' first touch
+            k += 1
+            rates, walls = [], []
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    _, _, _, truncated, _ = vec.step(act())
+                    k += 1
+                    if np.any(truncated):
+                        raise RuntimeError(f"the {scene} scene's episode ended during the bench")
+                el = time.perf_counter() - t0
+                walls.append(el / steps)
+                rates.append(n_envs * steps / el)
+        finally:
+            vec.close()
+    return {"case": f"env_sph_{scene}_vector{n_envs}", "backend": "cpu", "threads": 1, "envs": n_envs,
+            "threading_layer": _threading_layer(), "thread_wait": _thread_wait(), "intervals": steps,
+            "repeat": repeat, "seconds_per_vector_step": statistics.median(walls),
+            "env_steps_per_s": statistics.median(rates), "env_steps_per_s_min": min(rates),
+            "env_steps_per_s_max": max(rates), "device": _device_name("cpu")}
 
 
 def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=None):
@@ -335,6 +391,17 @@ def run(args: argparse.Namespace) -> int:
                       f"median of {r['repeat']}); first reset {r['first_reset_settle_s']:.1f} s settling "
                       f"({r['settle_steps']} steps), {r['first_reset_cached_s']:.2f} s from the cache",
                       flush=True)
+        one = next((r for r in results if r["case"] == "env_sph_default"), None)
+        if one is not None and args.backend == "cpu" and not args.quick:
+            r = run_vector_env_case("default", VECTOR_ENVS, getattr(args, "intervals", 5), args.repeat)
+            r["ratio_to_one_env"] = r["env_steps_per_s"] * one["seconds_per_interval"]
+            r["one_env_threads"] = one["threads"]
+            r["particles"] = one["particles"]  # the same scene, each env its own tank
+            results.append(r)
+            if not args.json:
+                print(f"{_head(r)} {r['env_steps_per_s']:.2f} env steps/s over {r['envs']} envs of one thread "
+                      f"(median of {r['repeat']}): {r['ratio_to_one_env']:.2f} x one env with {one['threads']} "
+                      f"threads", flush=True)
     if args.backend == "cuda" and not args.json and len(results) > 1:
         print("scaling (particles -> M particle-steps/s): " + ", ".join(
             f"{r['particles']:,} -> {r['particle_steps_per_s'] / 1e6:.1f}" for r in results), flush=True)

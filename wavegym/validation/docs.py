@@ -95,6 +95,16 @@ def speed(root: Path) -> str:
                      f"({c['seconds_per_interval_min']:.2f}-{c['seconds_per_interval_max']:.2f}) | "
                      f"{c['solver_steps_per_interval']:.0f} | {c['first_reset_settle_s']:.1f} s "
                      f"({c['settle_time']:g} s of still water) | {1e3 * c['first_reset_cached_s']:.0f} ms | `{env}` |")
+    vec_rel = f"{BENCH}/bench_env_vector.json"
+    vec = _json(root, vec_rel)
+    v = _case(vec, "env_sph_default_vector2", vec_rel)
+    one = _case(vec, "env_sph_default", vec_rel)
+    lines += ["", f"Training on SPH: {v['envs']} default-scene envs in Gymnasium's async vector env, one solver thread "
+              f"each, make **{v['ratio_to_one_env']:.2f} x** the env steps per second of one env with "
+              f"{v['one_env_threads']} threads ({v['env_steps_per_s']:.2f} against "
+              f"{1 / one['seconds_per_interval']:.2f} per second, measured in one sitting, `{vec_rel}`): "
+              + ("the vector env is the faster way to train." if v["ratio_to_one_env"] > 1 else
+                 f"one env with all {v['one_env_threads']} threads is the faster way to train.")]
     return "\n".join(lines) + "\n"
 
 
