@@ -86,11 +86,12 @@ def play(cfg, controller: str, run: str, model, scene: str, target: float, episo
 
 
 def run(policies: list[Path], scene: str, targets, episode_seconds: float, out: Path, max_episodes: int | None,
-        config: str | None = None, log=print) -> int:
-    """Play every episode not yet recorded; returns how many are left."""
+        config: str | None = None, baselines=BASELINES, log=print) -> int:
+    """Play every episode not yet recorded (``baselines``: which of them; the policies after them); returns how
+    many are left."""
     cfg_path = config or (policies[0] / "config.toml" if policies else "configs/agents/ppo_residual_smooth.toml")
     cfg = load_config(cfg_path)
-    jobs = [(name, "", None) for name in BASELINES] + [("policy", p.name, p) for p in policies]
+    jobs = [(name, "", None) for name in baselines] + [("policy", p.name, p) for p in policies]
     ids = {p: model_id(p) for p in policies}
     todo = [(c, r, p, t) for c, r, p in jobs for t in targets]
     played, left = 0, 0
@@ -181,6 +182,8 @@ def main(argv=None) -> int:
     r.add_argument("--episode-seconds", type=float, default=30.0)
     r.add_argument("--out", type=Path, default=DEFAULT_OUT)
     r.add_argument("--max-episodes", type=int, default=None)
+    r.add_argument("--baselines", nargs="*", choices=BASELINES, default=list(BASELINES),
+                   help="which baselines to play (default both; none: the policies only)")
     r.add_argument("--threads", type=int, default=1, help="torch threads")
     rep = sub.add_parser("report", help="write report.md and report.json from the records")
     rep.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -197,7 +200,7 @@ def main(argv=None) -> int:
 
     torch.set_num_threads(args.threads)
     left = run(args.policy, args.scene, args.targets, args.episode_seconds, args.out, args.max_episodes,
-               config=args.config)
+               config=args.config, baselines=args.baselines)
     print(f"{left} episodes left" if left else "every episode recorded")
     return 0
 
