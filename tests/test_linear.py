@@ -6,7 +6,7 @@ import pytest
 
 from wavegym import theory
 from wavegym.analysis import envelope, steady_amplitude, zero_crossing_waves
-from wavegym.models.base import WaveModel
+from wavegym.wavemodel import WaveModel
 from wavegym.models.linear import LinearTank, impulse_response, linear_response
 from wavegym.motion import ControlledMotion, RegularMotion, SpectrumMotion
 from wavegym.records import kobe_record

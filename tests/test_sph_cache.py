@@ -36,7 +36,7 @@ def test_the_sph_sources_are_found_by_their_imports():
     # every solver module, the backends included (imported inside functions), and the package
     for name in ("tank", "solver", "stages", "kernels", "state", "cpu", "gpu", "backends", "geometry", "config"):
         assert f"wavegym.sph.{name}" in found, name
-    assert {"wavegym", "wavegym.sph", "wavegym.models.base", "wavegym.errors"} <= set(found)
+    assert {"wavegym", "wavegym.sph", "wavegym.wavemodel", "wavegym.errors"} <= set(found)
     # and nothing the numbers cannot depend on
     assert not any(m.startswith(("wavegym.env", "wavegym.validation", "wavegym.cli")) for m in found)
     assert "wavegym.sph.checks" not in found

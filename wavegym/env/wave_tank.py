@@ -1,6 +1,6 @@
 """``WaveTank-v0``: make a target wave height at the far-field probe with a piston wave maker.
 
-A thin Gymnasium layer over the model interface (:class:`~wavegym.models.base.WaveModel`):
+A thin Gymnasium layer over the model interface (:class:`~wavegym.wavemodel.WaveModel`):
 the scene is planned as ``wavegym run`` plans it and the model built from the
 plan.  :class:`WaveTankEnv` documents the spaces, the reward and the arguments;
 ``docs/environment.md`` is the full contract, with measured costs.

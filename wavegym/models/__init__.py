@@ -1,4 +1,4 @@
 """Model tiers behind one interface: advance the piston, read the probes."""
-from .base import Motion, ProbeRecorder, WaveModel
+from ..wavemodel import Motion, ProbeRecorder, WaveModel
 
 __all__ = ["Motion", "ProbeRecorder", "WaveModel"]

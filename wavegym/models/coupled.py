@@ -46,7 +46,7 @@ from ..probes import Probe
 from ..sph.config import SPHConfig
 from ..sph.tank import SPHTank
 from ..theory import G, RHO_WATER
-from .base import Motion, WaveModel
+from ..wavemodel import Motion, WaveModel
 from .kinematics import LinearKinematics, window_stations
 from .linear import (DEFAULT_TAPER, FilterHistory, LinearTank, TankLosses, _effective_cutoff, design_filters,
                      response_duration, transfer_on_grid)

@@ -86,7 +86,7 @@ from .linear import (
     response_duration,
     transfer_on_grid,
 )
-from .base import Motion
+from ..wavemodel import Motion
 
 #: How the profiles continue above the still water level.
 ABOVE_STILL_WATER = ("wheeler", "constant", "extrapolate")
@@ -159,7 +159,7 @@ class LinearKinematics:
 
     ``LinearKinematics(depth, x_stations, z_levels, dt)`` then :meth:`push` the
     piston displacement sampled every ``dt`` from t = 0 (or :meth:`follow` a
-    :class:`~wavegym.models.base.Motion`), and :meth:`at` (x, z, t) for any points
+    :class:`~wavegym.wavemodel.Motion`), and :meth:`at` (x, z, t) for any points
     inside the window and any t back to ``history`` samples before the newest
     (keep ``history`` above the samples of one environment step plus 4).
 

@@ -68,7 +68,7 @@ from ..theory import (
     velocity_factors_kz,
     wavenumber_from_omega,
 )
-from .base import Motion, WaveModel
+from ..wavemodel import Motion, WaveModel
 
 #: Default shortest wave period kept (s).
 DEFAULT_MIN_PERIOD = 0.4

@@ -40,7 +40,7 @@ import numpy as np
 from ..motion import PistonMotion
 from ..probes import PRESSURE, Probe
 from ..theory import G, RHO_WATER
-from .base import Motion, WaveModel
+from ..wavemodel import Motion, WaveModel
 from .linear import DEFAULT_MIN_PERIOD, LinearTank
 
 

@@ -21,7 +21,7 @@ from ..cachedir import cache_dir as user_cache_dir
 from ..errors import SimulationDiverged
 from ..files import temp_beside
 from ..fingerprint import source_fingerprint
-from ..models.base import Motion, WaveModel
+from ..wavemodel import Motion, WaveModel
 from ..motion import StillPiston
 from ..numerics import GRADIENT_CORRECTIONS
 from .backends import resolve_backend, solver_class

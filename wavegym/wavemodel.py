@@ -18,7 +18,7 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from ..probes import Probe
+from .probes import Probe
 
 
 @runtime_checkable
