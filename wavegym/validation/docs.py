@@ -108,6 +108,24 @@ def speed(root: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+BENCH_CASES = (("piston_tank_6m_dp1cm", "piston tank, Symplectic"), ("still_water_6m_dp20mm", "still water, dp 20 mm"),
+               ("still_water_6m_dp10mm", "still water, dp 10 mm"), ("still_water_6m_dp7mm", "still water, dp 7 mm"),
+               ("piston_tank_6m_dp1cm_verlet", "piston tank, Verlet"))
+
+
+def bench_cases(root: Path) -> str:
+    """Every solver case of the benchmark, one thread against two."""
+    one, two = f"{BENCH}/bench_1thread.json", f"{BENCH}/bench_2threads.json"
+    r1, r2 = _json(root, one), _json(root, two)
+    lines = ["| case | particles | 1 thread | 2 threads (min, max) | 2 threads, per CPU-second |", "|---|---|---|---|---|"]
+    for name, label in BENCH_CASES:
+        a, b = _case(r1, name, one), _case(r2, name, two)
+        lines.append(f"| {label} | {b['particles']:,} | {a['particle_steps_per_s'] / 1e6:.2f} M | "
+                     f"{b['particle_steps_per_s'] / 1e6:.2f} M ({b['particle_steps_per_s_min'] / 1e6:.2f}, "
+                     f"{b['particle_steps_per_s_max'] / 1e6:.2f}) | {b['particle_steps_per_cpu_s'] / 1e6:.2f} M |")
+    return "\n".join(lines) + f"\n\nRecords: `{one}`, `{two}`.\n"
+
+
 def _table5_stats(rows: list[dict]) -> tuple[int, float, float, float, float, dict]:
     errors = [abs(float(r["error_pct"])) for r in rows if r.get("error_pct") not in (None, "")]
     cpu = [float(r["cpu_s"]) for r in rows if r.get("cpu_s") not in (None, "")]
@@ -157,7 +175,8 @@ def default_scene(root: Path) -> str:
 
 
 #: every block a doc may hold, by name
-GENERATORS: dict[str, Callable[[Path], str]] = {"speed": speed, "accuracy": accuracy, "default_scene": default_scene}
+GENERATORS: dict[str, Callable[[Path], str]] = {"speed": speed, "accuracy": accuracy, "default_scene": default_scene,
+                                                "bench_cases": bench_cases}
 
 
 def doc_files(root: Path) -> list[Path]:
