@@ -35,7 +35,9 @@ BASELINES = (InverseBieselController.name, IntegralHeightController.name)
 DEFAULT_TARGETS = (0.03, 0.045, 0.06, 0.075, 0.09)
 DEFAULT_OUT = Path("docs/agents/sph_evaluation")
 #: the record's format; a record of another is run again
-FORMAT = 1
+FORMAT = 2
+#: the agents' modules an episode's result depends on (beside the wavegym sources the env reaches)
+AGENT_SOURCES = ("rollout.py", "baselines.py", "envs.py", "evaluate.py", "train.py", "sph_evaluation.py")
 
 
 def record_name(scene: str, controller: str, run: str, target: float) -> str:
@@ -43,12 +45,31 @@ def record_name(scene: str, controller: str, run: str, target: float) -> str:
     return f"{Path(scene).stem}__{who}__{round(target * 1e4):04d}.json"
 
 
+def code_version() -> str:
+    """A hash of every source an episode's numbers come from: the wavegym modules the env reaches (the
+    tiers, the solver, the planner) and the agents' own."""
+    from wavegym.fingerprint import source_fingerprint
+
+    h = hashlib.sha256(source_fingerprint("wavegym.env.tasks").encode())
+    for name in AGENT_SOURCES:
+        h.update((Path(__file__).resolve().parent / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def scene_numerics(scene: str) -> dict:
+    """The numerics the scene's SPH tier runs: its preset and every value."""
+    from wavegym.scene import load_scene
+
+    return load_scene(scene).to_dict()["numerics"]
+
+
 def episode_settings(scene: str, controller: str, run: str, target: float, episode_seconds: float,
-                     model_id: str = "", tier: str = "sph") -> dict:
-    """What an episode's result depends on besides the code (``model_id``: the policy file's hash): the
-    record is reused only if these match."""
+                     model_id: str = "", tier: str = "sph", code: str = "", numerics: dict | None = None) -> dict:
+    """What an episode's result depends on (``model_id``: the policy file's hash; ``code``: :func:`code_version`;
+    ``numerics``: the scene's): the record is reused only if these match."""
     return {"format": FORMAT, "scene": scene, "controller": controller, "run": run, "model": model_id,
-            "target_m": float(target), "episode_seconds": float(episode_seconds), "tier": tier}
+            "target_m": float(target), "episode_seconds": float(episode_seconds), "tier": tier, "code": code,
+            "numerics": numerics or {}}
 
 
 def model_id(run_dir: Path) -> str:
@@ -67,7 +88,8 @@ def play(cfg, controller: str, run: str, model, scene: str, target: float, episo
          mid: str = "", tier: str = "sph", log=print) -> tuple[dict, bool]:
     """(the episode's record, whether it was run now): read back if its settings match, else run and written.
     ``tier``: the SPH tier this module is for; the linear tier serves its tests."""
-    settings = episode_settings(scene, controller, run, target, episode_seconds, mid, tier)
+    settings = episode_settings(scene, controller, run, target, episode_seconds, mid, tier, code_version(),
+                                scene_numerics(scene))
     path = out / record_name(scene, controller, run, target)
     old = read_record(path)
     if old is not None and old.get("settings") == settings:
@@ -93,6 +115,7 @@ def run(policies: list[Path], scene: str, targets, episode_seconds: float, out: 
     cfg = load_config(cfg_path)
     jobs = [(name, "", None) for name in baselines] + [("policy", p.name, p) for p in policies]
     ids = {p: model_id(p) for p in policies}
+    code, numerics = code_version(), scene_numerics(scene)
     todo = [(c, r, p, t) for c, r, p in jobs for t in targets]
     played, left = 0, 0
     models: dict = {}
@@ -100,7 +123,7 @@ def run(policies: list[Path], scene: str, targets, episode_seconds: float, out: 
         path = out / record_name(scene, c, r, t)
         old = read_record(path)
         if old is not None and old.get("settings") == episode_settings(scene, c, r, t, episode_seconds,
-                                                                      ids.get(p, "")):
+                                                                      ids.get(p, ""), "sph", code, numerics):
             continue
         if max_episodes is not None and played >= max_episodes:
             left += 1
@@ -154,19 +177,36 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def numerics_label(numerics: dict) -> str:
+    pinned = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                       for k, v in sorted((numerics.get("pinned") or {}).items()))
+    return f"the `{numerics.get('preset')}` preset" + (f" with {pinned}" if pinned else "")
+
+
 def report(out: Path) -> Path:
-    records = [r for r in (read_record(p) for p in sorted(out.glob("*__*__*.json"))) if r is not None
-               and r["settings"].get("format") == FORMAT]
+    """report.md and report.json from the records of the current code (those of other code are counted, not
+    pooled: they await a run)."""
+    every = [r for r in (read_record(p) for p in sorted(out.glob("*__*__*.json"))) if r is not None
+             and r["settings"].get("format") == FORMAT]
+    code = code_version()
+    records = [r for r in every if r["settings"].get("code") == code]
     if not records:
-        raise SystemExit(f"{out}: no episode records (run `python -m agents.sph_evaluation run` first)")
+        raise SystemExit(f"{out}: no episode records of this code (run `python -m agents.sph_evaluation run`)")
     rows = summarise(records)
     secs = sorted({r["episode_seconds"] for r in rows})
+    scenes = {}
+    for r in records:
+        scenes.setdefault(r["settings"]["scene"], numerics_label(r["settings"]["numerics"]))
+    stale = len(every) - len(records)
     text = ("# The agents on the SPH tank\n\nGenerated by `python -m agents.sph_evaluation report` from the episode "
             f"records in this folder. Episodes of {', '.join(f'{s:g}' for s in secs)} s on the SPH tier of each "
             "scene with its own numerics; the steady height is the mean zero-up-crossing height at the far gauge "
             f"over the last {rollout.STEADY_PERIODS:g} periods, t5 the time from which every two-wave mean stays "
             "within 5 % of the target (over the episodes that held it at the end). The policy's rows pool its "
-            "training seeds.\n\n" + markdown(rows) + "\n")
+            "training seeds. Numerics: " + "; ".join(f"{Path(k).stem}: {v}" for k, v in sorted(scenes.items()))
+            + f". Code {code}" + (f"; {stale} record{'s' if stale != 1 else ''} of other code left out" if stale else "")
+            + ".\n\n"
+            + markdown(rows) + "\n")
     write_text_atomic(out / "report.json", json.dumps(rows, indent=1))
     return write_text_atomic(out / "report.md", text)
 

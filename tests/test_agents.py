@@ -430,9 +430,21 @@ def test_sph_evaluation_records_resume_and_pool_the_seeds(tmp_path):
     _, ran = sev.play(cfg, "inverse_biesel", "", None, "training", 0.05, 12.0, tmp_path, tier="linear",
                       log=lambda *_: None)
     assert ran  # a torn record is run again, not read
+    # a record of other code is run again: its settings name the sources its numbers came from
+    path = tmp_path / sev.record_name("training", "inverse_biesel", "", 0.05)
+    stale = json.loads(path.read_text())
+    assert stale["settings"]["code"] == sev.code_version() and stale["settings"]["numerics"]["preset"] == "wave"
+    stale["settings"]["code"] = "0" * 16
+    path.write_text(json.dumps(stale))
+    _, ran = sev.play(cfg, "inverse_biesel", "", None, "training", 0.05, 12.0, tmp_path, tier="linear",
+                      log=lambda *_: None)
+    assert ran
     # the report over hand-made records of two seeds: the pooled figures
-    for run, target, err, t5 in (("s0", 0.03, 0.02, 10.0), ("s0", 0.06, -0.08, None), ("s1", 0.03, 0.04, 14.0)):
-        r = {"settings": sev.episode_settings("training", "policy", run, target, 30.0, "m" + run),
+    code = sev.code_version()
+    for run, target, err, t5, c in (("s0", 0.03, 0.02, 10.0, code), ("s0", 0.06, -0.08, None, code),
+                                    ("s1", 0.03, 0.04, 14.0, code), ("s1", 0.06, 0.5, 9.0, "other code")):
+        r = {"settings": sev.episode_settings("training", "policy", run, target, 30.0, "m" + run, code=c,
+                                              numerics=sev.scene_numerics("training")),
              "env": {"particles": 4524}, "episode": {"height_m": target * (1 + err), "rel_error": err,
                                                       "settle_time_s": t5, "cpu_seconds": 100.0}}
         (tmp_path / sev.record_name("training", "policy", run, target)).write_text(json.dumps(r))
@@ -442,4 +454,6 @@ def test_sph_evaluation_records_resume_and_pool_the_seeds(tmp_path):
     assert pol["episodes"] == 3 and pol["seeds"] == 2 and pol["held"] == 2
     assert pol["mean_abs_error"] == pytest.approx((0.02 + 0.08 + 0.04) / 3) and pol["max_abs_error"] == 0.08
     assert pol["mean_t5_s"] == pytest.approx(12.0) and pol["max_t5_s"] is None  # one episode never held it
-    assert "| policy | 3 (2) |" in (tmp_path / "report.md").read_text().replace("training (4,524 particles) ", "")
+    md = (tmp_path / "report.md").read_text()
+    assert "| policy | 3 (2) |" in md and "1 record of other code left out" in md  # not pooled: it awaits a run
+    assert "training: the `wave` preset with cfl 0.25, coefsound 14, dp 0.02" in md
