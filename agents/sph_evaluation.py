@@ -204,7 +204,8 @@ def report(out: Path) -> Path:
             f"over the last {rollout.STEADY_PERIODS:g} periods, t5 the time from which every two-wave mean stays "
             "within 5 % of the target (over the episodes that held it at the end). The policy's rows pool its "
             "training seeds. Numerics: " + "; ".join(f"{Path(k).stem}: {v}" for k, v in sorted(scenes.items()))
-            + f". Code {code}" + (f"; {stale} record{'s' if stale != 1 else ''} of other code left out" if stale else "")
+            + f". Code {code}" + (f"; {stale} record{'s' if stale != 1 else ''} of other code left out"
+                                  if stale else "")
             + ".\n\n"
             + markdown(rows) + "\n")
     write_text_atomic(out / "report.json", json.dumps(rows, indent=1))
