@@ -66,3 +66,14 @@ def test_a_block_that_cannot_be_made_is_named_with_its_line(tmp_path):
 
 def test_the_check_command_exits_0_when_current(capsys):
     assert main(["validate", "docs", "--check"]) == 0
+
+
+def test_the_agents_sph_table_is_the_reports_rows(tmp_path):
+    (tmp_path / "docs" / "agents" / "sph_evaluation").mkdir(parents=True)
+    row = {"scene": "configs/agents_heldout/training_h0.40.toml", "controller": "integral_feedback", "episodes": 5,
+           "seeds": 1, "targets_mm": [30.0, 90.0], "mean_abs_error": 0.0123, "max_abs_error": 0.031, "held": 4,
+           "mean_t5_s": 21.04, "episode_seconds": 30.0}
+    (tmp_path / docs.AGENTS_SPH_REPORT).write_text(json.dumps([row]))
+    text = docs.agents_sph(tmp_path)
+    assert "| training_h0.40 | integral feedback | 5 (1) | 1.2 / 3.1 % | 4 of 5 | 21.0 |" in text
+    assert "Targets 30-90 mm, 30 s episodes" in text

@@ -117,7 +117,8 @@ def bench_cases(root: Path) -> str:
     """Every solver case of the benchmark, one thread against two."""
     one, two = f"{BENCH}/bench_1thread.json", f"{BENCH}/bench_2threads.json"
     r1, r2 = _json(root, one), _json(root, two)
-    lines = ["| case | particles | 1 thread | 2 threads (min, max) | 2 threads, per CPU-second |", "|---|---|---|---|---|"]
+    lines = ["| case | particles | 1 thread | 2 threads (min, max) | 2 threads, per CPU-second |",
+             "|---|---|---|---|---|"]
     for name, label in BENCH_CASES:
         a, b = _case(r1, name, one), _case(r2, name, two)
         lines.append(f"| {label} | {b['particles']:,} | {a['particle_steps_per_s'] / 1e6:.2f} M | "
@@ -145,7 +146,8 @@ def accuracy(root: Path) -> str:
         kinds = ", ".join(f"{k} {v}" for k, v in sorted(tiers.items()))
         lines.append(f"| {label} | {n} of 18 ({kinds}) | **{mean:.1f} / {worst:.1f} %** | {_s(cpu_med)} / "
                      f"{_s(cpu_max)} | `{rel.replace('.csv', '.md')}` |")
-    lines.append(f"| the paper's DualSPHysics at dp 3 mm | 18 | **{PAPER_SPH_MEAN_ERROR:.1f} / {PAPER_SPH_MAX_ERROR:.1f} "
+    lines.append(f"| the paper's DualSPHysics at dp 3 mm | 18 | "
+                 f"**{PAPER_SPH_MEAN_ERROR:.1f} / {PAPER_SPH_MAX_ERROR:.1f} "
                  f"%** | {PAPER_SPH_GPU_HOURS:g} GPU-hours | the paper's Table 5 |")
     return "\n".join(lines) + "\n"
 
@@ -174,9 +176,30 @@ def default_scene(root: Path) -> str:
     ]) + "\n"
 
 
+AGENTS_SPH_REPORT = "docs/agents/sph_evaluation/report.json"
+CONTROLLER_LABELS = {"policy": "residual policy (`ppo_residual_smooth`)",
+                     "inverse_biesel": "open loop (inverse Biesel)", "integral_feedback": "integral feedback"}
+
+
+def agents_sph(root: Path) -> str:
+    """The agents' SPH evaluation by scene and controller, from the report `python -m agents.sph_evaluation
+    report` writes from its episode records."""
+    rows = _json(root, AGENTS_SPH_REPORT)
+    lines = ["| SPH scene | controller | episodes (seeds) | mean / worst error | held within 5 % at the end | "
+             "mean t5 (s) |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        t5 = "never" if r["mean_t5_s"] is None else f"{r['mean_t5_s']:.1f}"
+        lines.append(f"| {Path(r['scene']).stem} | {CONTROLLER_LABELS.get(r['controller'], r['controller'])} | "
+                     f"{r['episodes']} ({r['seeds']}) | {100 * r['mean_abs_error']:.1f} / "
+                     f"{100 * r['max_abs_error']:.1f} % | {r['held']} of {r['episodes']} | {t5} |")
+    return "\n".join(lines) + f"\n\nTargets {min(t for r in rows for t in r['targets_mm']):g}-" \
+        f"{max(t for r in rows for t in r['targets_mm']):g} mm, {rows[0]['episode_seconds']:g} s episodes " \
+        f"(`{AGENTS_SPH_REPORT.replace('.json', '.md')}`).\n"
+
+
 #: every block a doc may hold, by name
 GENERATORS: dict[str, Callable[[Path], str]] = {"speed": speed, "accuracy": accuracy, "default_scene": default_scene,
-                                                "bench_cases": bench_cases}
+                                                "bench_cases": bench_cases, "agents_sph": agents_sph}
 
 
 def doc_files(root: Path) -> list[Path]:
