@@ -12,7 +12,7 @@ from wavegym import numerics as numerics_schema
 from wavegym import theory
 from wavegym.errors import SceneError
 from wavegym.scene import (NoWaves, RecordWaves, RegularWaves, SpectrumWaves, list_scenes,
-                           load_scene, parse_scene, shipped_scene_dir)
+                           load_scene, shipped_scene_dir)
 
 BASE = textwrap.dedent("""\
     [scene]
