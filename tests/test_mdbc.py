@@ -104,11 +104,19 @@ def test_still_water_with_mdbc_is_hydrostatic_in_the_fluid_and_in_the_walls():
     assert np.abs(err).max() < 0.02, np.abs(err).max()
 
 
-def test_the_cuda_backend_refuses_the_gradient_correction(monkeypatch):
-    import wavegym.sph.tank as tank_module
+def test_a_scene_asking_for_the_removed_gradient_correction_is_refused_in_one_line(tmp_path):
+    """The kernel gradient correction was taken out (docs/notes/kernel-gradient-correction.md): a scene
+    that still names it is refused before any tank is built, naming the file and the key."""
+    from pathlib import Path
 
-    monkeypatch.setattr(tank_module, "resolve_backend", lambda backend: "cuda")
-    monkeypatch.setattr(tank_module, "solver_class", lambda backend: pytest.fail("a solver was built"))
-    cfg = SPHConfig(length=0.6, depth=0.3, dp=0.01, gradient_correction="surface")
-    with pytest.raises(ValueError, match=r"^SPHConfig\.gradient_correction: .* CPU backend only"):
-        SPHTank(cfg, backend="cuda", cache_dir=False)
+    from wavegym.errors import SceneError
+    from wavegym.scene import load_scene
+
+    tiny = (Path(__file__).resolve().parent.parent / "configs" / "tiny.toml").read_text()
+    assert tiny.rstrip().splitlines()[-1].startswith(("[numerics]", "settle", "coef", "dp", "lattice", "preset"))
+    path = tmp_path / "old.toml"
+    path.write_text(tiny.rstrip() + '\ngradient_correction = "surface"\n')
+    with pytest.raises(SceneError) as e:
+        load_scene(str(path))
+    msg = str(e.value)
+    assert "\n" not in msg and "old.toml" in msg and "gradient_correction" in msg, msg

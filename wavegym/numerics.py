@@ -21,7 +21,6 @@ SCHEMES = ("symplectic", "verlet")
 BOUNDARIES = ("dbc", "mdbc")
 BOUNDARY_SLIPS = ("no-slip", "free-slip")
 SHIFTINGS = ("none", "fickian")
-GRADIENT_CORRECTIONS = ("none", "all", "surface")
 
 #: the fewest particles over the still-water depth the SPH tank accepts
 MIN_DEPTH_PER_DP = 10.0
@@ -165,18 +164,6 @@ FIELDS: tuple[Field, ...] = (
     # still water settled at coefh 1.5 keeps moving 0.2 dp a second and more after the settle; settled
     # at 1.2 and run at 1.5 it moves 0.12-0.15 dp, and its pressures are within 2 % of hydrostatic
     # (docs/notes/training-numerics.md)
-    # kernel gradient correction (Bonet & Lok 1999) of the pressure force: exact for a linear pressure
-    # field in a cut support; Schulze et al. 2025 report a wave's damping near theory with it near the
-    # surface only (docs/notes/kernel-gradient-correction.md has what it does here)
-    Field("gradient_correction", "none", "kernel gradient correction of the pressure force: 'none', 'all' (every "
-          "fluid particle) or 'surface' (where the support is cut: trace of the correction matrix below "
-          "gradient_correction_surface); CPU backend", choices=GRADIENT_CORRECTIONS),
-    Field("gradient_correction_surface", 1.9, "with gradient_correction = 'surface': correct the particles whose "
-          "trace of sum V_b (x_b - x_a) (x) grad W_ab (2 in a full support) is below this", gt=0, le=2.0),
-    # a particle nearly alone (a splash, a crest's tip) has M near singular: its L, and the pressure
-    # force it scales, would be many times the plain one; settled still water has L up to 3 on the top row
-    Field("gradient_correction_max", 3.0, "the largest eigenvalue the kernel gradient correction's L may have "
-          "(M's eigenvalues raised to 1/this)", ge=1.0, le=10.0),
     Field("settle_coefh", 0.0, "smoothing length coefficient of the settle, at most coefh (0: the run's coefh)",
           ge=0),
 )

@@ -90,9 +90,6 @@ class SPHConfig:
     shifting_surface: float = default("shifting_surface")
     velocity_filter: float = default("velocity_filter")
     settle_coefh: float = default("settle_coefh")
-    gradient_correction: str = default("gradient_correction")
-    gradient_correction_surface: float = default("gradient_correction_surface")
-    gradient_correction_max: float = default("gradient_correction_max")
 
     def __post_init__(self):
         def need(cond, name, msg):

@@ -9,7 +9,7 @@ the work it shares out (the threads sleep between regions and waking them takes
 ~50-200 us): below :data:`TEAM_BELOW` particles a run of steps is one parallel
 region, a team (:mod:`~wavegym.sph.team`) whose first thread runs the loop and
 shares its passes out as rounds of tasks (:func:`run_steps_team`); without a team
-(one thread, mDBC, shifting, the kernel gradient correction) the streaming passes
+(one thread, mDBC, shifting) the streaming passes
 run on the calling thread below :data:`SERIAL_BELOW` particles, and a force
 evaluation is one parallel region.
 
@@ -34,7 +34,7 @@ from ..interrupts import signals_held
 from . import stages, stepping, team
 from .config import CPU_LIST_BELOW
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Boundary, Correction, Rates, Relaxation, Shifting, Step, VelocityFilter
+from .state import Boundary, Rates, Relaxation, Shifting, Step, VelocityFilter
 from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -57,9 +57,6 @@ shift_of_over, shift_apply_over = stages.build_shifting(nb.njit(inline="always")
 filter_fit_over, filter_apply_over = stages.build_velocity_filter(nb.njit(inline="always"), nb.njit(**_stage))
 (filter_fit_listed_over, filter_fit_finish_over, filter_apply_listed_over,
  filter_apply_finish_over) = stages.build_velocity_filter_listed(nb.njit(inline="always"), nb.njit(**_stage))
-(correction_clear_over, correction_symmetric_over, correction_listed_over, correction_invert_over,
- rates_symmetric_corrected_over, rates_listed_corrected_over) = stages.build_correction(
-    nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
 
 # the loop's rules, exactly as the Python loop evaluates them (no fastmath)
 piston_at = nb.njit(inline="always")(stepping.piston_at)
@@ -289,60 +286,15 @@ def _list_built(P, N):
 
 
 @jit
-def _pair_block(lo, hi, P, G, C, R, cell, N, listed, KG):
-    if KG.on:
-        if listed:
-            rates_listed_corrected_over(lo, hi, 1, P, C, R, N.start, N.pairs, KG)
-        else:
-            rates_symmetric_corrected_over(lo, hi, 1, P, G, C, R, cell, KG)
-    elif listed:
-        rates_listed_over(lo, hi, 1, P, C, R, N.start, N.pairs, KG)
-    else:
-        rates_symmetric_over(lo, hi, 1, P, G, C, R, cell, KG)
-
-
-@jit
-def _correction_block(lo, hi, P, G, C, KG, cell, N, listed):
+def _pair_block(lo, hi, P, G, C, R, cell, N, listed):
     if listed:
-        correction_listed_over(lo, hi, 1, P, C, KG, N.start, N.pairs)
+        rates_listed_over(lo, hi, 1, P, C, R, N.start, N.pairs)
     else:
-        correction_symmetric_over(lo, hi, 1, P, G, C, KG, cell)
+        rates_symmetric_over(lo, hi, 1, P, G, C, R, cell)
 
 
 @pjit
-def correction(P, G, C, KG, KG2, cell, blocks, nb, N, listed):
-    """The kernel gradient correction's L of every particle (stages.build_correction): M's sums over the
-    pairs once, by the blocks of columns of the pair loop (below SERIAL_BELOW particles in one parallel
-    region, the odd blocks into KG2; above it the even blocks, then the odd ones, into KG), then
-    inverted.  The equation of state (1/rho) must be evaluated first."""
-    n = P.x.shape[0]
-    ncz = G.ncz
-    if n < SERIAL_BELOW:
-        correction_clear_over(0, n, 1, KG)
-        correction_clear_over(0, n, 1, KG2)
-        for j in prange(nb):
-            lo = G.cell_start[blocks[j] * ncz]
-            hi = G.cell_start[blocks[j + 1] * ncz]
-            if j % 2 == 0:
-                _correction_block(lo, hi, P, G, C, KG, cell, N, listed)
-            else:
-                _correction_block(lo, hi, P, G, C, KG2, cell, N, listed)
-        correction_invert_over(0, n, 1, P, KG, KG2)
-        return
-    for c in prange(n_chunks(n)):
-        correction_clear_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, KG)
-        correction_clear_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, KG2)
-    for parity in range(2):
-        for k in prange((nb - parity + 1) // 2):
-            j = 2 * k + parity
-            _correction_block(G.cell_start[blocks[j] * ncz], G.cell_start[blocks[j + 1] * ncz], P, G, C, KG, cell,
-                              N, listed)
-    for c in prange(n_chunks(n)):
-        correction_invert_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, KG, KG2)
-
-
-@pjit
-def interact(P, G, C, R, R2, cell, blocks, nb, pid, B, N, KG, KG2):
+def interact(P, G, C, R, R2, cell, blocks, nb, pid, B, N):
     """One force evaluation, each pair once (stages.rates_symmetric).  Two blocks of
     columns next to each other write to the same particles (a block writes to the
     ``reach`` columns right of it).  Below SERIAL_BELOW particles it is one parallel
@@ -351,9 +303,7 @@ def interact(P, G, C, R, R2, cell, blocks, nb, pid, B, N, KG, KG2):
     costs as much as the pairs of a block.  Above it the even blocks run in parallel,
     then the odd ones, all adding to R (no second set to clear and add).  Under mDBC
     the boundary densities come from their ghosts first (a gather, in parallel).  The
-    pairs come from the neighbour list N where it is valid, else from the cells.  With the
-    kernel gradient correction on (KG.on) its matrices come first (:func:`correction`, the same
-    pairs and blocks; KG2 the odd blocks' sums)."""
+    pairs come from the neighbour list N where it is valid, else from the cells."""
     n = P.x.shape[0]
     listed = N.on and N.listed[0] == 1
     if B.on:
@@ -362,29 +312,24 @@ def interact(P, G, C, R, R2, cell, blocks, nb, pid, B, N, KG, KG2):
     ncz = G.ncz
     if n < SERIAL_BELOW:
         equation_of_state_over(0, n, 1, P, C)
-        if KG.on:
-            correction(P, G, C, KG, KG2, cell, blocks, nb, N, listed)
         clear_rates_over(0, n, 1, P, C, R)
         _clear_odd(0, n, R2)
         for j in prange(nb):
             lo = G.cell_start[blocks[j] * ncz]
             hi = G.cell_start[blocks[j + 1] * ncz]
             if j % 2 == 0:
-                _pair_block(lo, hi, P, G, C, R, cell, N, listed, KG)
+                _pair_block(lo, hi, P, G, C, R, cell, N, listed)
             else:
-                _pair_block(lo, hi, P, G, C, R2, cell, N, listed, KG)
+                _pair_block(lo, hi, P, G, C, R2, cell, N, listed)
         _add_odd(0, n, R, R2)
         return
     for c in prange(n_chunks(n)):
         equation_of_state_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C)
         clear_rates_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, C, R)
-    if KG.on:
-        correction(P, G, C, KG, KG2, cell, blocks, nb, N, listed)
     for parity in range(2):
         for k in prange((nb - parity + 1) // 2):
             j = 2 * k + parity
-            _pair_block(G.cell_start[blocks[j] * ncz], G.cell_start[blocks[j + 1] * ncz], P, G, C, R, cell, N, listed,
-                        KG)
+            _pair_block(G.cell_start[blocks[j] * ncz], G.cell_start[blocks[j + 1] * ncz], P, G, C, R, cell, N, listed)
 
 
 @pjit
@@ -516,9 +461,6 @@ class CpuArrays(NamedTuple):
     #: a coupled window's target velocities by particle id (Solver.allocate_targets)
     Zu: object
     Zw: object
-    #: the kernel gradient correction's L (KG.on = 0: none) and the odd blocks' sums of its matrices
-    KG: object
-    KG2: object
     #: the velocity filter's pair-once sums over the list (FilterSums)
     Fs: object
 
@@ -604,16 +546,14 @@ def force(W, piston_u, Q, after):
     """One force evaluation: :func:`interact`, or with a team (Q not empty) its small-tank path (one set
     of blocks, the odd ones into R2) as three rounds: the chunks' equation of state and cleared sums,
     the blocks, the chunks' sums added (``after``: AFTER_PAIRS, or AFTER_PAIRS_LIMITS to find each
-    chunk's limits too, as step_limits does).  A team is not used with mDBC or the kernel gradient
-    correction (CpuSolver._team_members)."""
+    chunk's limits too, as step_limits does).  A team is not used with mDBC (CpuSolver._team_members)."""
     if Q.shape[0]:
         chunks = n_chunks(W.P.x.shape[0])
         drive_round(W, Q, team.open_round(Q, BEFORE_PAIRS, chunks), chunks)
         drive_round(W, Q, team.open_round(Q, PAIR_BLOCKS, W.nblocks[0]), W.nblocks[0])
         drive_round(W, Q, team.open_round(Q, after, chunks), chunks)
     else:
-        interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u), W.N, W.KG,
-                 W.KG2)
+        interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u), W.N)
 
 
 @jit
@@ -694,8 +634,8 @@ def filter_listed(P, C, F, Fs, G, blocks, nb, N):
     """The velocity filter over the neighbour list, each pair once (stages.build_velocity_filter_listed),
     on the calling thread: the fit's and the second pass's sums by the blocks of columns of :func:`interact`
     (the even ones into Fs.S, the odd ones into Fs.S2, as a team's rounds add them: the same sums), each
-    followed by its per-particle finish.  Without a team a run that keeps a list has one thread (or the
-    kernel gradient correction on): no parallel region here, whose compile costs more than it would buy."""
+    followed by its per-particle finish.  Without a team a run that keeps a list has one thread: no
+    parallel region here, whose compile costs more than it would buy."""
     n = P.x.shape[0]
     ncz = G.ncz
     for j in range(nb):
@@ -886,9 +826,9 @@ def team_task(W, Q, kind, k):
             return
         listed = W.N.on and W.N.listed[0] == 1
         if k % 2 == 0:
-            _pair_block(lo, hi, W.P, G, W.C, W.R, W.cell, W.N, listed, W.KG)
+            _pair_block(lo, hi, W.P, G, W.C, W.R, W.cell, W.N, listed)
         else:
-            _pair_block(lo, hi, W.P, G, W.C, W.R2, W.cell, W.N, listed, W.KG)
+            _pair_block(lo, hi, W.P, G, W.C, W.R2, W.cell, W.N, listed)
         return
     n = W.P.x.shape[0]
     lo = k * CHUNK
@@ -996,13 +936,13 @@ def team_member(driver, W, L, T, t, t_target, steps, piston_x, max_steps, Q, out
 
 @pjit
 def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks, nblocks, limits, B,
-                   Sh, Vf, N, Zu, Zw, KG, KG2, Fs, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
+                   Sh, Vf, N, Zu, Zw, Fs, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
     """run_steps with a team of ``members`` threads in one parallel region: the first drives, the others
     serve its rounds.  The result goes to out (RunResult's fields in order).  CpuArrays comes in field by
     field: a parallel region cannot take a named tuple of named tuples."""
     for r in prange(members):
         team_member(r == 0, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
-                                      nblocks, limits, B, Sh, Vf, N, Zu, Zw, KG, KG2, Fs), L, T, t, t_target,
+                                      nblocks, limits, B, Sh, Vf, N, Zu, Zw, Fs), L, T, t, t_target,
                     steps, piston_x, max_steps, Q, out)
 
 
@@ -1026,7 +966,7 @@ _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
                     reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
-                    _correction_block, correction, _list_starts, _list_built, build_neighbours_team, force, team_task,
+                    _list_starts, _list_built, build_neighbours_team, force, team_task,
                     _put_step, _step_of, open_stage, unliteral, take_tasks, drive_round, team_serve, team_member,
                     run_steps_team)
 
@@ -1069,7 +1009,6 @@ class CpuSolver(Solver):
         self._kscratch = np.empty(n, np.int8)
         self._limits = np.zeros((max(1, n_chunks(n)), 4))
         self._odd = Rates(*(np.zeros(n, self.rate_dtype) for _ in range(4)))
-        self._correction_odd = Correction(*(np.zeros(1) for _ in range(3)), 0, 2.0, 1.0)
         self._neighbours = Neighbours(np.zeros(n + 1, np.int64), np.zeros(0, np.uint32), np.zeros(0), np.zeros(0),
                                       np.zeros(1, np.int64), 0.0, 0.0, 0)
         self._filter_sums = FilterSums(*(np.zeros((1, stages.FILTER_SUMS)) for _ in range(2)))
@@ -1126,23 +1065,16 @@ class CpuSolver(Solver):
         if self._filter_sums.S.shape[0] != rows:
             self._filter_sums = FilterSums(*(np.zeros((rows, stages.FILTER_SUMS)) for _ in range(2)))
 
-    def set_correction(self, mode: int, surface: float, l_max: float) -> None:
-        super().set_correction(mode, surface, l_max)
-        self._correction_odd = Correction(*(np.zeros(self.n) for _ in range(3)), int(mode), float(surface),
-                                          float(l_max))
-
     def interact(self, piston_u: float = 0.0) -> None:
         """One force evaluation from Python (mDBC's ghosts with the piston moving at ``piston_u``)."""
         interact(self.state(), self.grid(), self.constants, self.rates(), self._odd, self.cell, self._blocks,
-                 self._nblocks[0], self.pid, self.boundary(piston_u), self._neighbours, self.correction(),
-                 self._correction_odd)
+                 self._nblocks[0], self.pid, self.boundary(piston_u), self._neighbours)
 
     def arrays(self) -> CpuArrays:
         return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
                          self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting(),
-                         self.velocity_filter(), self._neighbours, *self._targets(), self.correction(),
-                         self._correction_odd, self._filter_sums)
+                         self.velocity_filter(), self._neighbours, *self._targets(), self._filter_sums)
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         done = evals = 0
@@ -1177,11 +1109,11 @@ class CpuSolver(Solver):
 
     def _team_members(self, W) -> int:
         """The threads of a team for this run (team.py): Numba's thread count, or 1 (no team) below 2
-        threads, from TEAM_BELOW particles up (where the parallel regions pay), with mDBC, the kernel
-        gradient correction or shifting (whose passes are parallel regions of their own), and on a
+        threads, from TEAM_BELOW particles up (where the parallel regions pay), with mDBC or shifting
+        (whose passes are parallel regions of their own), and on a
         threading layer that may run a region's iterations one after another (TBB: the members would then
         run after the driver, which does every task itself, and only cost their idle wait)."""
-        if self.n >= TEAM_BELOW or W.B.on or W.KG.on or W.Sh.coef > 0.0:
+        if self.n >= TEAM_BELOW or W.B.on or W.Sh.coef > 0.0:
             return 1
         members = nb.get_num_threads()
         if members < 2:
@@ -1214,5 +1146,5 @@ class CpuSolver(Solver):
         N = self._neighbours
         return [self.cid, self.cell, self._blocks, self._nblocks, self.perm, self.cell_start, self._cursor,
                 self._iscratch, self._kscratch, self._limits, *self._odd, N.start, N.pairs, N.xb, N.zb,
-                *self._correction_odd[:3], *self._filter_sums]
+                *self._filter_sums]
 

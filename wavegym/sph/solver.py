@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .state import (FLUID, Boundary, Constants, Correction, Shifting, Grid, Particles, Rates, Relaxation, Start, Step,
+from .state import (FLUID, Boundary, Constants, Shifting, Grid, Particles, Rates, Relaxation, Start, Step,
                     VelocityFilter)
 from .stepping import (DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, filter_due, filter_eps,
                        piston_at, time_step)
@@ -95,11 +95,6 @@ class Solver:
         self.vf_c0 = self.vf_c1 = self.vf_c2 = self.vf_ru = self.vf_rw = self._place(np.zeros(1), f8)
         self.vf_elapsed = np.zeros(1)  # on the host: the loop's clock, not the particles'
         self.vf_rate = 0.0
-        #: the kernel gradient correction's L by (sorted) particle (set_correction; none: not run)
-        self.kgc_11 = self.kgc_12 = self.kgc_22 = self._place(np.zeros(1), f8)
-        self.kgc_on = 0
-        self.kgc_surface = 2.0
-        self.kgc_max = 1.0
         self._allocate(n, shape.ncx * shape.ncz)
 
     # --- the tuples the kernels take -----------------------------------------
@@ -150,19 +145,6 @@ class Solver:
         self._run(self.kernels.filter_fit, self.n, self.state(), self.grid(), self.constants, F)
         self._run(self.kernels.filter_apply, self.n, self.state(), self.grid(), self.constants, F)
         self.vf_elapsed[0] = 0.0
-
-    def correction(self) -> Correction:
-        return Correction(self.kgc_11, self.kgc_12, self.kgc_22, int(self.kgc_on), float(self.kgc_surface),
-                          float(self.kgc_max))
-
-    def set_correction(self, mode: int, surface: float, l_max: float) -> None:
-        """Switch the kernel gradient correction on: mode 1 every fluid particle, 2 where trace M < surface,
-        L's eigenvalues at most l_max (the matrices are rebuilt at every force evaluation: nothing of them
-        survives a sort)."""
-        self.kgc_11, self.kgc_12, self.kgc_22 = (self._place(np.zeros(self.n), np.float64) for _ in range(3))
-        self.kgc_on = int(mode)
-        self.kgc_surface = float(surface)
-        self.kgc_max = float(l_max)
 
     def grid(self) -> Grid:
         return Grid(self.cell_start, *self.shape[1:])
@@ -324,7 +306,7 @@ class Solver:
         arrays = [getattr(self, k) for k in STATE_DTYPES] + [
             self.x0, self.z0, self.u0, self.w0, self.r0, self.p_rho, self.inv_rho, self.ax, self.az, self.drho,
             self.visc, self.csound, self._frac, self._out, self.ghost_dx, self.ghost_dz, self.shift_dx,
-            self.shift_dz, self.kgc_11, self.kgc_12, self.kgc_22, self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru,
+            self.shift_dz, self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru,
             self.vf_rw] + self._scratch() + (
             [] if self.u_target is None else [self.u_target, self.w_target])
         return int(sum(a.nbytes for a in arrays))

@@ -57,25 +57,20 @@ def diffusion_factors(C):
     return dif, hyd
 
 
-def _pair_once(compile, corrected=False):
+def _pair_once(compile):
     """The terms of one pair for the pair-once loops, and what they read and write of particle a,
-    compiled with ``compile`` (inlined).  ``corrected``: the pressure gradient with the kernel
-    gradient correction (:func:`build_correction`); a compile-time constant, so the plain loops
-    carry none of its work."""
+    compiled with ``compile`` (inlined)."""
     grad_factor = compile(K.wendland_grad_factor)
     viscous_rate = compile(K.viscous_rate)
     viscosity = compile(K.monaghan_viscosity)
     laminar = compile(K.laminar_viscosity)
     factors = compile(diffusion_factors)
 
-    def pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2, dif, hyd, la11, la12, la22,
-             KG):
+    def pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2, dif, hyd):
         """Pair (a, b) at r2 < 4 h^2, a's values given: b's terms are added to R[b], a's returned as
         (ax, az, drho, -mu).  The pair forces are equal and opposite, continuity is the same sum both
         ways, the density diffusion between fluid particles changes sign; fa, fb are 1 for fluid and 0
-        for a wall (whose momentum follows its own rules).  Corrected, the pressure term's kernel
-        gradient is each particle's own L times F r: a's (la11, la12, la22) in a's force, b's in b's
-        (the pressure forces of a pair are then equal and opposite only where L_a = L_b)."""
+        for a wall (whose momentum follows its own rules)."""
         F = grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
         du = ua - P.u[b]
         dw = wa - P.w[b]
@@ -88,37 +83,16 @@ def _pair_once(compile, corrected=False):
         R.drho[b] += mF * (dot_ur - diff * ia)
         # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho, plus Pi_ab
         mu = viscous_rate(dot_ur, r2, C.h, eta2)
-        if corrected:
-            # Bonet & Lok's momentum-conserving form: each pressure with its own particle's L
-            ca_ = -mF * pra * ib
-            cb_ = -mF * P.p_rho[b] * ia
-            cv = -mF * viscosity(mu, 0.5 * (ca + P.csound[b]), 0.5 * (ra + rb), C.alpha)
-            lb11 = KG.c11[b]
-            lb12 = KG.c12[b]
-            lb22 = KG.c22[b]
-            fx = ca_ * (la11 * dx + la12 * dz) + cb_ * (lb11 * dx + lb12 * dz) + cv * dx
-            fz = ca_ * (la12 * dx + la22 * dz) + cb_ * (lb12 * dx + lb22 * dz) + cv * dz
-            fbx = fx
-            fbz = fz
-        else:
-            pterm = pra * ib + P.p_rho[b] * ia + viscosity(mu, 0.5 * (ca + P.csound[b]), 0.5 * (ra + rb), C.alpha)
-            coef = -mF * pterm
-            fx = coef * dx
-            fz = coef * dz
-            fbx = fx
-            fbz = fz
+        pterm = pra * ib + P.p_rho[b] * ia + viscosity(mu, 0.5 * (ca + P.csound[b]), 0.5 * (ra + rb), C.alpha)
+        coef = -mF * pterm
+        fx = coef * dx
+        fz = coef * dz
         # laminar viscosity (symmetric in a and b), 0 when switched off
         lam = C.mass * laminar(F, r2, eta2, C.nu, ra + rb)
-        R.ax[b] -= fb * (fbx + lam * du)
-        R.az[b] -= fb * (fbz + lam * dw)
+        R.ax[b] -= fb * (fx + lam * du)
+        R.az[b] -= fb * (fz + lam * dw)
         R.visc_max[b] = max(R.visc_max[b], -fb * mu)
         return fa * (fx + lam * du), fa * (fz + lam * dw), mF * (dot_ur + diff * ib), -fa * mu
-
-    def own_correction(a, KG):
-        """Particle a's correction L (11, 12, 22); the identity where the loop is the plain one."""
-        if corrected:
-            return KG.c11[a], KG.c12[a], KG.c22[a]
-        return 1.0, 0.0, 1.0
 
     def own(a, P):
         """Particle a's values its pairs read: x, z, u, w, rho, P/rho, 1/rho, c (float64 even where
@@ -138,18 +112,17 @@ def _pair_once(compile, corrected=False):
         dif, hyd = factors(C)
         return 1.0 / C.h, 0.01 * C.h * C.h, 4.0 * C.h * C.h, dif, hyd
 
-    return compile(pair), compile(own), compile(add_own), compile(pair_constants), compile(own_correction)
+    return compile(pair), compile(own), compile(add_own), compile(pair_constants)
 
 
-def _pair_loops(compile, corrected=False):
+def _pair_loops(compile):
     """The pair-once loops over the cells (:func:`rates_symmetric`) and over a neighbour list
-    (:func:`rates_listed`), plain or with the kernel gradient correction, compiled with ``compile``
-    as pure Python functions for the caller to compile as stages.  ``KG`` is a
-    :class:`~wavegym.sph.state.Correction` (ignored by the plain loops)."""
-    pair, own, add_own, pair_constants, own_correction = _pair_once(compile, corrected)
+    (:func:`rates_listed`), compiled with ``compile`` as pure Python functions for the caller to
+    compile as stages."""
+    pair, own, add_own, pair_constants = _pair_once(compile)
     sym_window = compile(symmetric_window)
 
-    def rates_symmetric(lo, hi, stride, P, G, C, R, cell, KG):
+    def rates_symmetric(lo, hi, stride, P, G, C, R, cell):
         """What :func:`rates` computes, each pair once: particle a (of lo, lo + stride, ...
         < hi) takes the pairs with the particles after it in its own grid column and
         all of those in the ``reach`` columns to its right, and adds each pair's
@@ -170,7 +143,6 @@ def _pair_loops(compile, corrected=False):
         h_inv, eta2, r_max2, dif, hyd = pair_constants(C)
         for a in range(lo, hi, stride):
             xa, za, ua, wa, ra, pra, ia, ca, fa = own(a, P)
-            la11, la12, la22 = own_correction(a, KG)
             sax = 0.0
             saz = 0.0
             sdr = 0.0
@@ -190,14 +162,14 @@ def _pair_loops(compile, corrected=False):
                     if fa + fb == 0.0:
                         continue  # wall-wall: nothing
                     dax, daz, ddr, dmu = pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv,
-                                              eta2, dif, hyd, la11, la12, la22, KG)
+                                              eta2, dif, hyd)
                     sax += dax
                     saz += daz
                     sdr += ddr
                     vmax = max(vmax, dmu)
             add_own(a, R, sax, saz, sdr, vmax)
 
-    def rates_listed(lo, hi, stride, P, C, R, start, nbr, KG):
+    def rates_listed(lo, hi, stride, P, C, R, start, nbr):
         """:func:`rates_symmetric` over the pairs of :func:`pairs_listed`: the same pairs, in the same
         order, wherever they are within 2h.  The same thread rule (blocks of columns of the sort the
         list was built on) and the same start from :func:`clear_rates`."""
@@ -207,7 +179,6 @@ def _pair_loops(compile, corrected=False):
         h_inv, eta2, r_max2, dif, hyd = pair_constants(C)
         for a in range(lo, hi, stride):
             xa, za, ua, wa, ra, pra, ia, ca, fa = own(a, P)
-            la11, la12, la22 = own_correction(a, KG)
             sax = 0.0
             saz = 0.0
             sdr = 0.0
@@ -221,7 +192,7 @@ def _pair_loops(compile, corrected=False):
                     continue
                 fb = 1.0 if kind[b] == FLUID else 0.0
                 dax, daz, ddr, dmu = pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2,
-                                          dif, hyd, la11, la12, la22, KG)
+                                          dif, hyd)
                 sax += dax
                 saz += daz
                 sdr += ddr
@@ -234,12 +205,6 @@ def _pair_loops(compile, corrected=False):
 #: mDBC: below this determinant (dimensionless, 1 in a full support) of the ghost's first-order
 #: system the Shepard value is taken instead
 MDBC_DET_MIN = 1e-3
-#: kernel gradient correction: below this determinant of M (1 in a full support, about 0.3 on the top
-#: row of a flat surface) the particle is nearly alone (a splash) and keeps the plain gradient
-KGC_DET_MIN = 0.05
-#: kernel gradient correction near the surface only: L is faded in from the identity over this much
-#: trace of M below the band's edge (a jump in L times the pressure there is a force on the particles)
-KGC_RAMP = 0.2
 #: shifting: the divergence of position -sum V_b F r^2 is 2 in a full 2-D support; below
 #: SHIFT_ALONE the particle is nearly alone (a splash: not shifted)
 SHIFT_ALONE = 0.8
@@ -1149,162 +1114,3 @@ def build_velocity_filter_listed(compile, compile_stage=None):
 
     return (compile_stage(filter_fit_listed), compile_stage(filter_fit_finish), compile_stage(filter_apply_listed),
             compile_stage(filter_apply_finish))
-
-
-def build_correction(compile, compile_stage=None, compile_pair=None):
-    """The kernel gradient correction (Bonet & Lok 1999; ``SPHConfig.gradient_correction``) compiled for a
-    backend, as :func:`build` compiles the others: ``correction_clear(lo, hi, stride, KG)``, the matrix
-    sums over the pairs once, from the cells ``correction_symmetric(lo, hi, stride, P, G, C, KG, cell)`` or
-    from the neighbour list ``correction_listed(lo, hi, stride, P, C, KG, start, nbr)`` (the pairs and the
-    thread rule of :func:`rates_symmetric`: blocks of columns in two alternating sets, the odd ones into
-    a second :class:`~wavegym.sph.state.Correction` KG2), ``correction_invert(lo, hi, stride, P, KG,
-    KG2)``, and the pair-once loops with the corrected pressure gradient, ``rates_symmetric(...,
-    cell, KG)`` and ``rates_listed(..., start, nbr, KG)``.
-
-    Each fluid particle's M_a = sum_b V_b (x_b - x_a) (x) grad_a W_ab = -sum_b V_b F r_ab r_ab^T over
-    every neighbour (fluid and wall: a wall fills the support as water does) is the identity where the
-    support is full and evenly filled; L_a = M_a^-1 makes sum_b V_b (f_b - f_a) L_a grad_a W_ab exact for
-    a linear field f.  Only the pressure gradient of the momentum equation is corrected, each particle's
-    with its own L: sum_b m_b (P_a + P_b)/(rho_a rho_b) L_a grad_a W_ab.  The pair's two pressure forces
-    then differ where L_a != L_b, so momentum is conserved only where the correction is uniform; the
-    symmetrised (L_a + L_b)/2, which conserves it, made still water unstable (the particles' motion grew
-    to 2-3 dp a second in a 0.3 m tank, where plain SPH keeps 0.2; the same with L's eigenvalues capped
-    at 1.25, with half the time step, with alpha 0.01 and with shifting: the absolute pressure times the
-    differences of L between neighbours is a force).  Continuity, the density diffusion and the
-    viscosities keep the plain kernel gradient (continuity with the pair's L made still water worse, and
-    Lo & Shao's viscous term is a Laplacian, which this correction does not make consistent)."""
-    compile_stage = compile_stage or compile
-    compile_pair = compile_pair or compile_stage
-    grad_factor = compile(K.wendland_grad_factor)
-    sym_window = compile(symmetric_window)
-    rates_symmetric, rates_listed = _pair_loops(compile, corrected=True)
-
-    def add_pair(a, b, dx, dz, r2, P, C, KG, h_inv):
-        """Pair (a, b)'s -F r r^T V to a's sums (V_b) and to b's (V_a); returns a's."""
-        t = -C.mass * grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
-        xx = t * dx * dx
-        xz = t * dx * dz
-        zz = t * dz * dz
-        ia = P.inv_rho[a]
-        KG.c11[b] += ia * xx
-        KG.c12[b] += ia * xz
-        KG.c22[b] += ia * zz
-        ib = P.inv_rho[b]
-        return ib * xx, ib * xz, ib * zz
-
-    pair_terms = compile(add_pair)
-
-    def correction_clear(lo, hi, stride, KG):
-        for i in range(lo, hi, stride):
-            KG.c11[i] = 0.0
-            KG.c12[i] = 0.0
-            KG.c22[i] = 0.0
-
-    def correction_symmetric(lo, hi, stride, P, G, C, KG, cell):
-        """M's sums over the pairs of :func:`rates_symmetric` (wall-wall pairs left out), added to both."""
-        x = P.x
-        z = P.z
-        kind = P.kind
-        cell_start = G.cell_start
-        ncz = G.ncz
-        h_inv = 1.0 / C.h
-        r_max2 = 4.0 * C.h * C.h
-        for a in range(lo, hi, stride):
-            xa = x[a]
-            za = z[a]
-            wall_a = kind[a] != FLUID
-            s11 = 0.0
-            s12 = 0.0
-            s22 = 0.0
-            cx, cx_hi, z_lo, z_hi = sym_window(a, cell, G)
-            for ccx in range(cx, cx_hi):
-                base = ccx * ncz
-                b0 = uint64(a + 1) if ccx == cx else uint64(cell_start[base + z_lo])
-                b1 = uint64(cell_start[base + z_hi + 1])
-                for b in range(b0, b1):
-                    dx = xa - x[b]
-                    dz = za - z[b]
-                    r2 = dx * dx + dz * dz
-                    if r2 >= r_max2 or (wall_a and kind[b] != FLUID):
-                        continue
-                    t11, t12, t22 = pair_terms(a, b, dx, dz, r2, P, C, KG, h_inv)
-                    s11 += t11
-                    s12 += t12
-                    s22 += t22
-            KG.c11[a] += s11
-            KG.c12[a] += s12
-            KG.c22[a] += s22
-
-    def correction_listed(lo, hi, stride, P, C, KG, start, nbr):
-        """:func:`correction_symmetric` over the pairs of :func:`pairs_listed`."""
-        x = P.x
-        z = P.z
-        h_inv = 1.0 / C.h
-        r_max2 = 4.0 * C.h * C.h
-        for a in range(lo, hi, stride):
-            xa = x[a]
-            za = z[a]
-            s11 = 0.0
-            s12 = 0.0
-            s22 = 0.0
-            for k in range(uint64(start[a]), uint64(start[a + 1])):
-                b = uint64(nbr[k])
-                dx = xa - x[b]
-                dz = za - z[b]
-                r2 = dx * dx + dz * dz
-                if r2 >= r_max2:
-                    continue
-                t11, t12, t22 = pair_terms(a, b, dx, dz, r2, P, C, KG, h_inv)
-                s11 += t11
-                s12 += t12
-                s22 += t22
-            KG.c11[a] += s11
-            KG.c12[a] += s12
-            KG.c22[a] += s22
-
-    def correction_invert(lo, hi, stride, P, KG, KG2):
-        """L = (M + M2)^-1 in place of KG's sums for the fluid particles the correction takes (every one,
-        or, KG.on = 2, those whose trace M is below KG.surface: a support cut by the free surface); the
-        identity for the others, for walls and where det M < KGC_DET_MIN (a particle nearly alone); in the
-        band, faded in from the identity over KGC_RAMP of trace below its edge.
-        M's eigenvalues are raised to at least 1 / KG.l_max first: L scales the pressure force, which
-        for a particle nearly alone (M near singular) would be many times the plain one."""
-        mu_min = 1.0 / KG.l_max
-        for a in range(lo, hi, stride):
-            m11 = KG.c11[a] + KG2.c11[a]
-            m12 = KG.c12[a] + KG2.c12[a]
-            m22 = KG.c22[a] + KG2.c22[a]
-            l11 = 1.0
-            l12 = 0.0
-            l22 = 1.0
-            det = m11 * m22 - m12 * m12
-            tr = m11 + m22
-            if P.kind[a] == FLUID and det > KGC_DET_MIN and tr > 0.0 and (KG.on == 1 or tr < KG.surface):
-                # L = P_lo / max(mu_lo, mu_min) + P_hi / max(mu_hi, mu_min), P the eigenprojectors of M
-                half = 0.5 * tr
-                rad = math.sqrt(0.25 * (m11 - m22) * (m11 - m22) + m12 * m12)
-                inv_lo = 1.0 / max(half - rad, mu_min)
-                inv_hi = 1.0 / max(half + rad, mu_min)
-                if rad > 1e-12 * half:
-                    # P_hi = (M - mu_lo I) / (2 rad), P_lo = I - P_hi
-                    p11 = (m11 - half + rad) / (2.0 * rad)
-                    p12 = m12 / (2.0 * rad)
-                    p22 = (m22 - half + rad) / (2.0 * rad)
-                    l11 = inv_lo + (inv_hi - inv_lo) * p11
-                    l12 = (inv_hi - inv_lo) * p12
-                    l22 = inv_lo + (inv_hi - inv_lo) * p22
-                else:
-                    l11 = inv_lo
-                    l22 = inv_lo
-                if KG.on == 2:
-                    # faded in over KGC_RAMP of trace below the band's edge: no jump in L there
-                    f = min((KG.surface - tr) / KGC_RAMP, 1.0)
-                    l11 = 1.0 + f * (l11 - 1.0)
-                    l12 = f * l12
-                    l22 = 1.0 + f * (l22 - 1.0)
-            KG.c11[a] = l11
-            KG.c12[a] = l12
-            KG.c22[a] = l22
-
-    return (compile_stage(correction_clear), compile_stage(correction_symmetric), compile_stage(correction_listed),
-            compile_stage(correction_invert), compile_pair(rates_symmetric), compile_pair(rates_listed))

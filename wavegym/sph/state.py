@@ -155,18 +155,3 @@ class VelocityFilter(NamedTuple):
     elapsed: object
     rate: float
     eps: float
-
-
-class Correction(NamedTuple):
-    """Kernel gradient correction (``SPHConfig.gradient_correction``): per particle the sums of the
-    symmetric matrix M (c11, c12, c22), replaced in place by L = M^-1 before the pressure forces.
-    ``on``: 0 none (the stages are not run), 1 every fluid particle, 2 those whose trace M is below
-    ``surface`` (2 in a full support: the band the free surface cuts); L's eigenvalues are at most
-    ``l_max``."""
-
-    c11: object
-    c12: object
-    c22: object
-    on: int
-    surface: float
-    l_max: float

@@ -23,7 +23,6 @@ from ..files import temp_beside
 from ..fingerprint import source_fingerprint
 from ..wavemodel import Motion, WaveModel
 from ..motion import StillPiston
-from ..numerics import GRADIENT_CORRECTIONS
 from .backends import resolve_backend, solver_class
 from .config import SPHConfig
 from .geometry import build_particles, ghost_offsets, hydrostatic_density, particle_mass
@@ -98,9 +97,6 @@ class SPHTank(WaveModel):
                  cache_dir=None):
         super().__init__(config.probes, config.depth, config.output_dt)
         self.backend = resolve_backend(backend)
-        if config.gradient_correction != "none" and self.backend != "cpu":
-            raise ValueError(f"SPHConfig.gradient_correction: {config.gradient_correction!r} runs on the CPU backend "
-                             f"only, got backend={self.backend!r}; use backend='cpu' or gradient_correction='none'")
         self.config = cfg = config
         self.cache_dir = None if cache_dir is False else Path(cache_dir) if cache_dir else user_cache_dir()
         self.motion: Motion = motion if motion is not None else StillPiston()
@@ -142,9 +138,6 @@ class SPHTank(WaveModel):
             self.solver.set_shifting(cfg.shifting_coef, cfg.shifting_surface)
         if cfg.velocity_filter > 0.0:
             self.solver.set_velocity_filter(cfg.velocity_filter)
-        if cfg.gradient_correction != "none":
-            self.solver.set_correction(GRADIENT_CORRECTIONS.index(cfg.gradient_correction),
-                                       cfg.gradient_correction_surface, cfg.gradient_correction_max)
         #: the pair loop keeps a neighbour list (SPHConfig.neighbour_list_allowed)
         self._listed = cfg.neighbour_list_allowed
         self._set_list_skin(cfg.neighbour_skin)
