@@ -17,94 +17,26 @@ seconds per episode (every thread of the process, the policy's inference include
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
 import statistics
 import sys
-import time
 from pathlib import Path
 
 from agents import rollout
 from agents.baselines import IntegralHeightController, InverseBieselController
-from agents.evaluate import LABELS, load_policy, run_evaluation
+from agents.evaluate import LABELS, load_policy
+from agents.sph_episodes import (FORMAT, code_version, episode_settings, model_id, play, read_record, record_name,
+                                 recorded, scene_numerics)
 from agents.train import load_config
 from wavegym.files import write_text_atomic
+
+__all__ = ["FORMAT", "code_version", "episode_settings", "model_id", "play", "read_record", "record_name",
+           "scene_numerics", "run", "summarise", "markdown", "report", "main"]
 
 BASELINES = (InverseBieselController.name, IntegralHeightController.name)
 DEFAULT_TARGETS = (0.03, 0.045, 0.06, 0.075, 0.09)
 DEFAULT_OUT = Path("docs/agents/sph_evaluation")
-#: the record's format; a record of another is run again
-FORMAT = 2
-#: the agents' modules an episode's result depends on (beside the wavegym sources the env reaches)
-AGENT_SOURCES = ("rollout.py", "baselines.py", "envs.py", "evaluate.py", "train.py", "sph_evaluation.py")
-
-
-def record_name(scene: str, controller: str, run: str, target: float) -> str:
-    who = controller if not run else f"{controller}_{run}"
-    return f"{Path(scene).stem}__{who}__{round(target * 1e4):04d}.json"
-
-
-def code_version() -> str:
-    """A hash of every source an episode's numbers come from: the wavegym modules the env reaches (the
-    tiers, the solver, the planner) and the agents' own."""
-    from wavegym.fingerprint import source_fingerprint
-
-    h = hashlib.sha256(source_fingerprint("wavegym.env.tasks").encode())
-    for name in AGENT_SOURCES:
-        h.update((Path(__file__).resolve().parent / name).read_bytes())
-    return h.hexdigest()[:16]
-
-
-def scene_numerics(scene: str) -> dict:
-    """The numerics the scene's SPH tier runs: its preset and every value."""
-    from wavegym.scene import load_scene
-
-    return load_scene(scene).to_dict()["numerics"]
-
-
-def episode_settings(scene: str, controller: str, run: str, target: float, episode_seconds: float,
-                     model_id: str = "", tier: str = "sph", code: str = "", numerics: dict | None = None) -> dict:
-    """What an episode's result depends on (``model_id``: the policy file's hash; ``code``: :func:`code_version`;
-    ``numerics``: the scene's): the record is reused only if these match."""
-    return {"format": FORMAT, "scene": scene, "controller": controller, "run": run, "model": model_id,
-            "target_m": float(target), "episode_seconds": float(episode_seconds), "tier": tier, "code": code,
-            "numerics": numerics or {}}
-
-
-def model_id(run_dir: Path) -> str:
-    return hashlib.sha256((run_dir / "final_model.zip").read_bytes()).hexdigest()[:16]
-
-
-def read_record(path: Path) -> dict | None:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None  # absent or torn: run again
-    return data if isinstance(data, dict) and isinstance(data.get("episode"), dict) else None
-
-
-def play(cfg, controller: str, run: str, model, scene: str, target: float, episode_seconds: float, out: Path,
-         mid: str = "", tier: str = "sph", log=print) -> tuple[dict, bool]:
-    """(the episode's record, whether it was run now): read back if its settings match, else run and written.
-    ``tier``: the SPH tier this module is for; the linear tier serves its tests."""
-    settings = episode_settings(scene, controller, run, target, episode_seconds, mid, tier, code_version(),
-                                scene_numerics(scene))
-    path = out / record_name(scene, controller, run, target)
-    old = read_record(path)
-    if old is not None and old.get("settings") == settings:
-        return old, False
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    results, env_settings = run_evaluation(cfg, [controller], [target], tier=tier, scene=scene,
-                                           episode_seconds=episode_seconds, model=model, log=log)
-    e = results[controller]["episodes"][0]
-    episode = {"height_m": e.height, "rel_error": e.rel_error, "settle_time_s": None if not math.isfinite(
-        e.settle_time) else e.settle_time, "reward": e.reward, "steps": e.steps, "diverged": e.diverged or "",
-        "cpu_seconds": time.process_time() - cpu0, "wall_seconds": time.perf_counter() - wall0}
-    rec = {"settings": settings, "env": env_settings, "episode": episode}
-    out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, json.dumps(rec, indent=1))
-    return rec, True
 
 
 def run(policies: list[Path], scene: str, targets, episode_seconds: float, out: Path, max_episodes: int | None,
@@ -119,11 +51,10 @@ def run(policies: list[Path], scene: str, targets, episode_seconds: float, out: 
     todo = [(c, r, p, t) for c, r, p in jobs for t in targets]
     played, left = 0, 0
     models: dict = {}
+    configs = {p: load_config(p / "config.toml") for p in policies}
     for c, r, p, t in todo:
-        path = out / record_name(scene, c, r, t)
-        old = read_record(path)
-        if old is not None and old.get("settings") == episode_settings(scene, c, r, t, episode_seconds,
-                                                                      ids.get(p, ""), "sph", code, numerics):
+        settings = episode_settings(scene, c, r, t, episode_seconds, ids.get(p, ""), "sph", code, numerics)
+        if recorded(out / record_name(scene, c, r, t), settings) is not None:
             continue
         if max_episodes is not None and played >= max_episodes:
             left += 1
@@ -131,10 +62,10 @@ def run(policies: list[Path], scene: str, targets, episode_seconds: float, out: 
         model = None
         if p is not None:
             if p not in models:
-                models[p] = load_policy(p, None, load_config(p / "config.toml")["run"]["algorithm"])[0]
+                models[p] = load_policy(p, None, configs[p]["run"]["algorithm"])[0]
             model = models[p]
-        rec, _ = play(cfg if p is None else load_config(p / "config.toml"), c, r, model, scene, t, episode_seconds,
-                      out, ids.get(p, ""), log=log)
+        rec, _ = play(cfg if p is None else configs[p], c, r, model, scene, t, episode_seconds, out, ids.get(p, ""),
+                      log=log, settings=settings)
         ep = rec["episode"]
         log(f"{scene} {c} {r or ''} target {t * 1e3:.0f} mm: {ep['height_m'] * 1e3:.1f} mm "
             f"({100 * ep['rel_error']:+.1f} %), t5 {ep['settle_time_s']}, {ep['cpu_seconds']:.0f} CPU-s")
@@ -168,7 +99,7 @@ def markdown(rows: list[dict]) -> str:
     lines = ["| scene | controller | episodes (seeds) | targets (mm) | mean abs error | worst | held within 5 % at "
              "the end | mean t5 (s) | worst t5 (s) | CPU-s per episode |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        worst_t5 = "never (some)" if r["max_t5_s"] is None else f"{r['max_t5_s']:.1f}"
+        worst_t5 = "never" if r["max_t5_s"] is None else f"{r['max_t5_s']:.1f}"  # some episode never held it
         mean_t5 = "never" if r["mean_t5_s"] is None else f"{r['mean_t5_s']:.1f}"
         lines.append(f"| {Path(r['scene']).stem} ({r['particles']:,} particles) | {LABELS.get(r['controller'])} | "
                      f"{r['episodes']} ({r['seeds']}) | {', '.join(f'{t:g}' for t in r['targets_mm'])} | "
