@@ -1,0 +1,93 @@
+"""How far above a bed the SPH tank's pressure field carries the wave's dynamic pressure.
+
+    PYTHONPATH=. python benchmarks/bed_sensor_standoff.py [--out docs/validation/bed_sensor/default.json]
+
+Runs the default scene as planned (the quick start's tank) and, at every output sample, reads at the
+bed sensor's x: the bed sensor as it would read from each standoff s above the bed
+(``SPHTank.sensor_pressure`` with ``BED_SENSOR_STANDOFF_DP`` = s / dp, carried down to the bed), and the
+raw field at z = s.  Over the last four periods it fits each series' first harmonic and divides it by
+linear theory's for the measured wave at the same x: rho g a1 cosh(k z) / cosh(k h).  Prints and writes
+the ratios (JSON).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+import wavegym.sph.tank as tank_module
+from wavegym import theory
+from wavegym.plan import build_model, plan
+from wavegym.scene import load_scene
+
+STANDOFFS_DP = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+FIT_PERIODS = 4
+
+
+def first_harmonic(t: np.ndarray, y: np.ndarray, omega: float) -> float:
+    a = np.column_stack([np.cos(omega * t), np.sin(omega * t), np.ones_like(t)])
+    c = np.linalg.lstsq(a, y, rcond=None)[0]
+    return math.hypot(c[0], c[1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=None, help="write the ratios here (JSON)")
+    args = ap.parse_args(argv)
+    scene = load_scene(None)
+    p = plan(scene, model="sph")
+    model = build_model(p, scene)
+    cfg = model.config
+    x = next(q.x for q in scene.probes if q.kind == "pressure")
+    rows = []
+    sample = tank_module.SPHTank._sample
+
+    def sample_and_read(self):
+        sample(self)
+        saved = tank_module.BED_SENSOR_STANDOFF_DP
+        try:
+            sensor = []
+            for s in STANDOFFS_DP:
+                tank_module.BED_SENSOR_STANDOFF_DP = s
+                sensor.append(self.sensor_pressure(x, 0.0))
+        finally:
+            tank_module.BED_SENSOR_STANDOFF_DP = saved
+        field = [self.solver.pressure(x, s * cfg.dp) for s in STANDOFFS_DP]
+        rows.append([self.time, self.solver.surface(x, self._dz_probe) - cfg.depth, *sensor, *field])
+
+    tank_module.SPHTank._sample = sample_and_read
+    try:
+        model.settle()
+        model.advance(p.duration)
+    finally:
+        tank_module.SPHTank._sample = sample
+    a = np.array(rows)
+    period = scene.waves.period
+    omega = 2.0 * math.pi / period
+    k = float(theory.wavenumber(period, cfg.depth))
+    last = a[:, 0] >= a[-1, 0] - FIT_PERIODS * period
+    t = a[last, 0]
+    a1 = first_harmonic(t, a[last, 1], omega)
+    bed = cfg.rho0 * cfg.gravity * a1 / math.cosh(k * cfg.depth)
+    n = len(STANDOFFS_DP)
+    result = {"scene": "default", "x": x, "dp": cfg.dp, "coefh": cfg.coefh, "h": cfg.h, "kh": k * cfg.depth,
+              "a1_m": a1, "fit_periods": FIT_PERIODS, "t_end": float(a[-1, 0]),
+              "standoffs_dp": list(STANDOFFS_DP),
+              "sensor_over_linear": [first_harmonic(t, a[last, 2 + j], omega) / bed for j in range(n)],
+              "field_over_linear": [first_harmonic(t, a[last, 2 + n + j], omega)
+                                    / (bed * math.cosh(k * s * cfg.dp)) for j, s in enumerate(STANDOFFS_DP)]}
+    print("| standoff (dp) | standoff (h) | bed sensor / linear | field at the standoff / linear |")
+    print("|---|---|---|---|")
+    for s, sen, fld in zip(STANDOFFS_DP, result["sensor_over_linear"], result["field_over_linear"]):
+        print(f"| {s:g} | {s * cfg.dp / cfg.h:.2f} | {sen:.3f} | {fld:.3f} |")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
