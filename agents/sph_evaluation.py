@@ -31,9 +31,6 @@ from agents.sph_episodes import (FORMAT, code_version, episode_settings, model_i
 from agents.train import load_config
 from wavegym.files import write_text_atomic
 
-__all__ = ["FORMAT", "code_version", "episode_settings", "model_id", "play", "read_record", "record_name",
-           "scene_numerics", "run", "summarise", "markdown", "report", "main"]
-
 BASELINES = (InverseBieselController.name, IntegralHeightController.name)
 DEFAULT_TARGETS = (0.03, 0.045, 0.06, 0.075, 0.09)
 DEFAULT_OUT = Path("docs/agents/sph_evaluation")
