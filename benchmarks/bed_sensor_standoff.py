@@ -4,7 +4,7 @@
 
 Runs the default scene as planned (the quick start's tank) and, at every output sample, reads at the
 bed sensor's x: the bed sensor as it would read from each standoff s above the bed
-(``SPHTank.sensor_pressure`` with ``BED_SENSOR_STANDOFF_DP`` = s / dp, carried down to the bed), and the
+(``SPHTank.sensor_pressure`` with its ``standoff`` = s, carried down to the bed), and the
 raw field at z = s.  Over the last four periods it fits each series' first harmonic and divides it by
 linear theory's for the measured wave at the same x: rho g a1 cosh(k z) / cosh(k h).  Prints and writes
 the ratios (JSON).
@@ -47,14 +47,7 @@ def main(argv=None) -> int:
 
     def sample_and_read(self):
         sample(self)
-        saved = tank_module.BED_SENSOR_STANDOFF_DP
-        try:
-            sensor = []
-            for s in STANDOFFS_DP:
-                tank_module.BED_SENSOR_STANDOFF_DP = s
-                sensor.append(self.sensor_pressure(x, 0.0))
-        finally:
-            tank_module.BED_SENSOR_STANDOFF_DP = saved
+        sensor = [self.sensor_pressure(x, 0.0, standoff=s * cfg.dp) for s in STANDOFFS_DP]
         field = [self.solver.pressure(x, s * cfg.dp) for s in STANDOFFS_DP]
         rows.append([self.time, self.solver.surface(x, self._dz_probe) - cfg.depth, *sensor, *field])
 

@@ -44,15 +44,15 @@ def test_high_frequency_std_measures_only_the_fast_part():
 
 def test_without_density_diffusion_the_pressure_is_noisier(noise):
     off, on = noise[0.0], noise[0.1]
-    # above 10 Hz: measured 3.99 against 2.60 Pa on the bottom sensor (read 2 dp up), 2.91 against 1.79 Pa
-    # at mid-depth, 2.37 against 0.58 Pa near the surface
-    # README: delta = 0 raises the noise 1.5-4x (measured 1.54x at the bottom, 1.63x mid-depth, 4.1x near the surface)
+    # above 10 Hz: measured 4.24 against 2.52 Pa on the bottom sensor (read 2 h = 3.4 dp up), 2.91 against
+    # 1.79 Pa at mid-depth, 2.37 against 0.58 Pa near the surface
+    # README: delta = 0 raises the noise 1.5-4x (measured 1.68x at the bottom, 1.63x mid-depth, 4.1x near the surface)
     assert off["std_hf_bottom"] > 1.5 * on["std_hf_bottom"]
     assert off["std_hf_mid"] > 1.5 * on["std_hf_mid"]
     assert off["std_hf_near_surface"] > 3.5 * on["std_hf_near_surface"]
     # with delta = 0.1 the noise is a small fraction of rho g h
     assert on["std_hf_bottom"] < 0.005 * RHO_G_H
-    # the bed sensor, read in the fluid 2 dp up, is not biased by the undiffused wall-side densities
+    # the bed sensor, read in the fluid 2 h up, is not biased by the undiffused wall-side densities
     # (extrapolated onto the wall it read -7 % at delta = 0): both within the 2 % hydrostatic target
     assert abs(off["mean_error_pct_bottom"]) < 2.0 and abs(on["mean_error_pct_bottom"]) < 2.0
 

@@ -339,15 +339,15 @@ def test_square_lattice_fills_the_box_at_one_particle_per_dp2():
 
 
 # --- the bed pressure sensor's read-out ----------------------------------------------------
-def test_bed_sensor_carries_the_reading_two_dp_up_onto_the_bed():
-    """A bed sensor reads the fluid 2 dp up and carries it down with the bed's conditions
-    (dp/dz = -rho g, harmonic dynamic pressure).  On a linear wave's exact field
+def test_bed_sensor_carries_the_reading_two_smoothing_lengths_up_onto_the_bed():
+    """A bed sensor reads the fluid 2 h up (h the smoothing length, 3.4 dp here) and carries it
+    down with the bed's conditions (dp/dz = -rho g, harmonic dynamic pressure).  On a linear wave's exact field
     p = rho g (h - z) + A cosh(k z') / cosh(k h) cos(k x), z' above the bed, the bottom and a box top read
     their exact values to 0.1 % of A; the hydrostatic carry alone would be off by
-    cosh(k 2 dp) - 1 (0.7 % here, 3 % for k dp = 0.12).  A sensor above the standoff is read
+    cosh(k s) - 1 (2 % here).  A sensor above the standoff is read
     where it is, one on the piston's side of the tank (no room for the curvature) still gets
     the hydrostatic carry."""
-    from wavegym.sph.tank import BED_SENSOR_STANDOFF_DP
+    from wavegym.sph.tank import BED_SENSOR_STANDOFF_H
 
     depth, dp, k, A = 0.3, 0.02, 3.0, 150.0
     box = Obstacle(x0=1.2, length=0.4, height=0.1)
@@ -362,16 +362,21 @@ def test_bed_sensor_carries_the_reading_two_dp_up_onto_the_bed():
         return rho_g * (depth - z) + A * math.cosh(k * zb) / math.cosh(k * depth) * math.cos(k * x)
 
     tank.solver.pressure = field
-    s = BED_SENSOR_STANDOFF_DP * dp
+    s = BED_SENSOR_STANDOFF_H * cfg.h
+    assert s == pytest.approx(2 * 1.2 * math.sqrt(2.0) * dp)  # coefh 1.2: 3.4 dp
     for x, bed in ((0.5, 0.0), (0.9, 0.0), (1.4, box.height)):
         calls.clear()
         exact = rho_g * (depth - bed) + A / math.cosh(k * depth) * math.cos(k * x)
         got = tank.sensor_pressure(x, bed)
         assert abs(got - exact) < 1e-3 * A, (x, got, exact)
-        assert all(abs(zc - (bed + s)) < 1e-12 for _, zc in calls)  # read 2 dp up, nowhere else
+        assert all(abs(zc - (bed + s)) < 1e-12 for _, zc in calls)  # read 2 h up, nowhere else
         hydrostatic_only = field(x, bed + s) + rho_g * s
         if abs(math.cos(k * x)) > 0.3:
             assert abs(hydrostatic_only - exact) > 20 * abs(got - exact)
     assert tank.sensor_pressure(0.9, 0.1) == field(0.9, 0.1)
     near_piston = tank.sensor_pressure(0.02, 0.0)
     assert near_piston == pytest.approx(field(0.02, s) + rho_g * s, rel=1e-12)
+    # where 2 h is more than half the water over the bed, the sensor reads at half of it
+    tall = Obstacle(x0=1.2, length=0.4, height=0.2)
+    over_tall = SPHTank(SPHConfig(length=2.0, depth=depth, dp=dp, settle_time=0.0, obstacle=tall), cache_dir=False)
+    assert over_tall.bed_sensor_standoff(1.4) == pytest.approx(0.05) and over_tall.bed_sensor_standoff(0.5) == s

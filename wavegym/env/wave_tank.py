@@ -194,13 +194,14 @@ class WaveTankEnv(gym.Env):
       later without changing the default contract (``"rms"``): default episodes are
       reward for reward the same.  The default scene's SPH numerics (``model="sph"``) are
       coefsound 14, no artificial viscosity and water's laminar viscosity, and a bed pressure
-      sensor is read 2 dp into the fluid and carried onto the bed: SPH observations of the
+      sensor is read into the fluid and carried onto the bed: SPH observations of the
       default scene differ from those of the solver's defaults (alpha 0.01, coefsound 20) by
       what ``docs/notes/training-numerics.md`` measures; the linear tier's are unchanged.
       A scene without ``[numerics]`` runs the ``wave`` preset (``docs/scenes.md``); the shipped
       scenes' values are unchanged by it.  The bed sensor takes the dynamic pressure's curvature
       over half a depth each side: the default scene's bed reading moves by up to a few per cent
-      of its dynamic part.  The ``task`` argument (``"height"`` by default, unchanged) was added with
+      of its dynamic part; read two smoothing lengths up rather than 2 dp, it reads 0.956 of its own
+      wave's instead of 0.917.  The ``task`` argument (``"height"`` by default, unchanged) was added with
       ``"sea_state"`` and ``"absorb"``.
     """
 

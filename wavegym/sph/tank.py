@@ -37,11 +37,12 @@ from .stepping import (DENSITY, DT_COLLAPSE, HERMITE, HERMITE_DT, NOT_FINITE, OK
 #: (the usual 1 %, a Mach number of 0.1: coefsound too small, or a violent impact); the tank then
 #: keeps a message in ``SPHTank.warnings`` (per run) and warns (once per tank)
 COMPRESSIBILITY_WARNING = 0.01
-#: a pressure sensor on a bed (the bottom or an obstacle's top) is read this many dp into the
-#: fluid and carried onto the bed: the kernel sum of the first fluid layers over a dynamic
-#: boundary reads 0.59-0.77 of the dynamic pressure extrapolated onto the wall, 0.91-0.98 at
-#: 1 dp and 0.997-1.03 at 2 dp (docs/notes/sph-wave-damping.md)
-BED_SENSOR_STANDOFF_DP = 2.0
+#: a pressure sensor on a bed (the bottom or an obstacle's top) is read this many smoothing lengths
+#: into the fluid and carried onto the bed: from 2h up the read's kernel holds no boundary particle,
+#: whose pressure is the dynamic boundary's and not the wave's.  On the quick start's tank (coefh 1.5)
+#: the field's dynamic pressure is 0.84 of linear theory's at 0.47 h, 0.91 at 0.94 h and flat at
+#: 0.955-0.96 from 1.9 h up (docs/notes/bed-sensor-standoff.md); at most half the water over the bed
+BED_SENSOR_STANDOFF_H = 2.0
 #: the half-width, in depths, of the stencil the bed sensor takes the dynamic pressure's curvature over
 #: (d2p/dx2 = -k^2 p for a linear wave, a term of (k s)^2 / 2): at kh <= pi the second difference over it
 #: is within 20 % of the curvature; one of the standoff's width took up to 4 % of the dynamic pressure of
@@ -536,16 +537,22 @@ class SPHTank(WaveModel):
         o = self.config.obstacle
         return float(o.height) if o is not None and o.x0 <= x <= o.x1 else 0.0
 
-    def sensor_pressure(self, x: float, z: float) -> float:
-        """Gauge pressure a sensor at (x, z) reads.  Within BED_SENSOR_STANDOFF_DP of a bed it is
-        read at s above the bed, where the fluid's kernel sum is complete enough, and carried down
+    def bed_sensor_standoff(self, x: float) -> float:
+        """How far above the bed under x a bed sensor reads the field (BED_SENSOR_STANDOFF_H)."""
+        cfg = self.config
+        return min(BED_SENSOR_STANDOFF_H * cfg.h, 0.5 * (cfg.depth - self.bed_height(x)))
+
+    def sensor_pressure(self, x: float, z: float, standoff: float | None = None) -> float:
+        """Gauge pressure a sensor at (x, z) reads.  Within ``standoff`` (metres; the tank's
+        :meth:`bed_sensor_standoff` unless given) of a bed it is read at s above the bed, where
+        the fluid's kernel sum holds no boundary particle, and carried down
         with the bed's own conditions: dp/dz = -rho0 g (no vertical acceleration on a flat bed) and
         a dynamic pressure that is harmonic (linear potential flow: d2/dz2 = -d2/dx2), so
         p(z) = p(s) + rho0 g (s - z) + (s^2 - z'^2) / 2 d2p/dx2 at s, z' = z - bed; the error is
         O((k s)^4), 0.1 % at k s = 0.4."""
         cfg = self.config
         bed = self.bed_height(x)
-        s = BED_SENSOR_STANDOFF_DP * cfg.dp
+        s = self.bed_sensor_standoff(x) if standoff is None else float(standoff)
         if z - bed >= s or z < bed - 1e-9:
             return self.solver.pressure(x, z)
         zs = bed + s
