@@ -47,8 +47,12 @@ def test_hydrostatic_molteni_loses_bottom_pressure(still_molteni, still_fourtaka
     mc, fo = still_molteni, still_fourtakas
     assert mc["bottom_error_pct"] < -5.0
     assert abs(mc["bottom_error_pct"]) > 3 * abs(fo["bottom_error_pct"])
-    # away from the bottom MC is much closer to hydrostatics than at it
-    assert abs(mc["error_pct_by_z"][0.5 * mc["depth"]]) < 0.5 * abs(mc["bottom_error_pct"])
+    # the drain is at the bed: the field 1 dp above it is much further from hydrostatics than at mid-depth,
+    # and the error grows toward the bed (the bed sensor reads the field 2 h = 3.4 dp up)
+    mid, quarter = mc["error_pct_by_z"][0.5 * mc["depth"]], mc["error_pct_by_z"][0.25 * mc["depth"]]
+    assert abs(mid) < 0.5 * abs(mc["near_bed_error_pct"]), mc
+    assert mc["near_bed_error_pct"] < mc["bottom_error_pct"] < quarter < mid < 0.0, mc
+    assert abs(fo["near_bed_error_pct"]) < 2.0, fo
 
 
 def test_still_water_particles_nearly_at_rest(still_fourtakas):

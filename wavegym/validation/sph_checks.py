@@ -54,7 +54,9 @@ def still_water(diffusion: str = "fourtakas", length: float = 0.6, depth: float 
 
     Pressure probes at mid-tank on the bottom (z = 0) and at 1/4, 1/2, 3/4 of the
     depth; their mean over the last second of the run is compared with
-    hydrostatics.  Particle motion: the displacement of every fluid particle over
+    hydrostatics.  The bottom sensor reads the field two smoothing lengths up and carries
+    it down; the field itself 1 dp above the bed, at the end, is ``near_bed_error_pct``
+    (where a diffusion term drains the bed's density).  Particle motion: the displacement of every fluid particle over
     the last second (in dp) and the largest and rms speed at the end.
     """
     zs = (0.0, 0.25 * depth, 0.5 * depth, 0.75 * depth)
@@ -80,10 +82,12 @@ def still_water(diffusion: str = "fourtakas", length: float = 0.6, depth: float 
     late = t >= run_time - last - 1e-9
     for j, z in enumerate(zs):
         errors[z] = 100.0 * (float(np.mean(v[late, j])) / (rho_g * (depth - z)) - 1.0)
+    near_bed = 100.0 * (tank.solver.pressure(length / 2, dp) / (rho_g * (depth - dp)) - 1.0)
     return {
         "case": "still water", "diffusion": diffusion, "length": length, "depth": depth, "dp": dp,
         "particles": tank.n_particles, "fluid_particles": tank.n_fluid, "settle_time": cfg.settle_time,
         "run_time": run_time, "bottom_error_pct": errors[0.0], "error_pct_by_z": errors,
+        "near_bed_error_pct": near_bed,
         "bottom_std_pa": float(np.std(v[late, 0])),
         "mean_displacement_dp": float(disp.mean()), "max_displacement_dp": float(disp.max()),
         "max_speed": float(speed.max()), "rms_speed": float(np.sqrt(np.mean(speed ** 2))),
