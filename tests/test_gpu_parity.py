@@ -16,8 +16,7 @@ is compiled with fastmath, so sums are not bit-identical):
 * sorting: permutation, cell_start and particle ids identical (integers);
 * one force evaluation on a jittered, moving state: max |difference| at most
   1e-6 of the largest |value| for ax, az, drho and the viscous rate;
-* after the run (SYMPLECTIC_STEPS Symplectic steps, VERLET_STEPS Verlet steps,
-  moving piston): same step count and time, positions within 1e-9 m
+* after the run (SYMPLECTIC_STEPS steps, moving piston): same step count and time, positions within 1e-9 m
   (1e-7 dp), velocities within 1e-7 m/s, densities within 1e-5 kg/m^3,
   elevation probes within 1e-9 m, pressure probes within 1e-3 Pa;
 * NaN and out-of-domain divergence: the same SimulationDiverged message;
@@ -37,11 +36,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-#: every step sorts (sort_every = 1), so each run passes every kernel of a step this many times; the
+#: every step sorts, so each run passes every kernel of a step this many times; the
 #: simulator runs Python per thread (about 2 s a step on a 2-core machine): the long run is marked slow
 SYMPLECTIC_STEPS = 20
-VERLET_STEPS = 12
-#: the run with mDBC (free slip), Fickian shifting and the velocity filter, Symplectic; the filter's rate
+#: the run with mDBC (free slip), Fickian shifting and the velocity filter; the filter's rate
 #: makes it run every few steps (FILTER_EPS / rate, about 4 steps here)
 MDBC_STEPS = 12
 LONG_STEPS = 400
@@ -59,19 +57,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # ------------------------------------------------------------------------------
-# the subprocess (python tests/test_gpu_parity.py OUT.npz N_SYMPLECTIC N_VERLET)
+# the subprocess (python tests/test_gpu_parity.py OUT.npz N_SYMPLECTIC N_MDBC)
 # ------------------------------------------------------------------------------
-#: the numerics of each run's tank (besides the scheme)
-NUMERICS = {"sym": {}, "ver": {}, "mdb": dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian",
+#: the numerics of each run's tank
+NUMERICS = {"sym": {}, "mdb": dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian",
                                            velocity_filter=200.0)}
 
 
-def _config(scheme, **numerics):
+def _config(**numerics):
     from wavegym.probes import Probe
     from wavegym.sph.config import SPHConfig
 
     return SPHConfig(length=0.12, depth=0.1, dp=0.01, boundary_layers=2, wall_height=0.1, piston_travel=0.02,
-                     settle_time=0.0, output_dt=0.0008, cfl=0.4, scheme=scheme,
+                     settle_time=0.0, output_dt=0.0008, cfl=0.4,
                      probes=(Probe("eta_6cm", "elevation", 0.06), Probe("p_bottom_6cm", "pressure", 0.06, 0.0),
                              Probe("p_wall", "pressure", 0.11, 0.03)), **numerics)
 
@@ -94,11 +92,11 @@ class _Piston:
         return self.a * self.om * np.cos(self.om * t)
 
 
-def _run_pair(scheme, n_steps, out, tag):
+def _run_pair(n_steps, out, tag):
     from wavegym.errors import SimulationDiverged
     from wavegym.sph.tank import SPHTank
 
-    cfg = _config(scheme, **NUMERICS[tag])
+    cfg = _config(**NUMERICS[tag])
     ramp = 0.1 if n_steps >= LONG_STEPS else 0.005  # the long run's gentle start, as docs/cuda.md records
     cpu = SPHTank(cfg, motion=_Piston(ramp=ramp), cache_dir=False)
     gpu = SPHTank(cfg, motion=_Piston(ramp=ramp), backend="cuda", cache_dir=False)
@@ -111,7 +109,7 @@ def _run_pair(scheme, n_steps, out, tag):
     cpu.settle()
     gpu.settle()
     start = cpu._snapshot()
-    if scheme == "symplectic":
+    if tag in ("sym", "mdb"):
         # one force evaluation (under mDBC with the boundary densities from the ghosts first) on a jittered state with velocities and density noise
         rng = np.random.default_rng(7)
         s = {k: v.copy() for k, v in start.items()}
@@ -169,7 +167,7 @@ def _run_pair(scheme, n_steps, out, tag):
     out[f"{tag}_start_x"] = start["x"][np.argsort(start["pid"])]
     out[f"{tag}_start_z"] = start["z"][np.argsort(start["pid"])]
 
-    if scheme == "verlet":
+    if tag == "sym":
         # divergence: a NaN velocity, then a particle thrown out of the domain
         snap = cpu._snapshot()
         k_nan = int(np.flatnonzero(snap["kind"] == 0)[len(snap["kind"]) // 4])
@@ -212,15 +210,13 @@ def _scan_check(out):
 
 def _subprocess_main(argv):
     sys.setswitchinterval(1e-3)  # the simulator's thread polling is cheaper with short switches
-    path, n_sym, n_ver, n_mdbc = argv[0], int(argv[1]), int(argv[2]), int(argv[3])
+    path, n_sym, n_mdbc = argv[0], int(argv[1]), int(argv[2])
     out = {}
     c0, w0 = time.process_time(), time.perf_counter()
     _scan_check(out)
-    _run_pair("symplectic", n_sym, out, "sym")
-    if n_ver > 0:
-        _run_pair("verlet", n_ver, out, "ver")
+    _run_pair(n_sym, out, "sym")
     if n_mdbc > 0:
-        _run_pair("symplectic", n_mdbc, out, "mdb")
+        _run_pair(n_mdbc, out, "mdb")
     out["total_cpu_seconds"] = np.array(time.process_time() - c0)
     out["total_wall_seconds"] = np.array(time.perf_counter() - w0)
     np.savez(path, **out)
@@ -265,8 +261,6 @@ def _kernel_signatures():
         "_step_limits": (P, R, C, F8),
         "_predictor": (P, R, S0, C, S),
         "_corrector": (P, R, S0, C, S),
-        "_verlet_kick_drift": (P, R, C, S),
-        "_verlet_kick": (P, R, C, S),
         "_fluid_fraction_column": (f8, f8, P, G, C, F8),
         "_pressure_at": (f8, f8, P, G, C, F8),
         "_leaked_count": (P, f8, f8, F8),
@@ -308,14 +302,14 @@ def _ptx_main(path):
     Path(path).write_text(json.dumps(res))
 
 
-def _run_subprocess(tmp_path_factory, n_sym, n_ver, n_mdbc=0):
+def _run_subprocess(tmp_path_factory, n_sym, n_mdbc=0):
     path = tmp_path_factory.mktemp("cudasim") / "parity.npz"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if os.environ.get("WAVEGYM_PARITY_DEVICE") == "gpu":  # benchmarks/gpu_bench.sh: the real device
         env.pop("NUMBA_ENABLE_CUDASIM", None)
     else:
         env["NUMBA_ENABLE_CUDASIM"] = "1"
-    r = subprocess.run([sys.executable, __file__, str(path), str(n_sym), str(n_ver), str(n_mdbc)], env=env,
+    r = subprocess.run([sys.executable, __file__, str(path), str(n_sym), str(n_mdbc)], env=env,
                        cwd=str(ROOT),
                        capture_output=True, text=True, timeout=1200)
     assert r.returncode == 0, f"CUDA-simulator subprocess failed:\n{r.stdout[-3000:]}\n{r.stderr[-6000:]}"
@@ -325,7 +319,7 @@ def _run_subprocess(tmp_path_factory, n_sym, n_ver, n_mdbc=0):
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    return _run_subprocess(tmp_path_factory, SYMPLECTIC_STEPS, VERLET_STEPS, MDBC_STEPS)
+    return _run_subprocess(tmp_path_factory, SYMPLECTIC_STEPS, MDBC_STEPS)
 
 
 # ------------------------------------------------------------------------------
@@ -405,10 +399,6 @@ def test_symplectic_run_agrees(sim):
     _check_run(sim, "sym", SYMPLECTIC_STEPS)
 
 
-def test_verlet_run_agrees(sim):
-    _check_run(sim, "ver", VERLET_STEPS)
-
-
 def test_mdbc_and_shifting_run_agrees(sim):
     # mDBC sets the walls' densities from their ghosts: on the same jittered state (same sort) the
     # pressures differ from DBC's by far more than the tolerance
@@ -424,14 +414,14 @@ def test_mdbc_and_shifting_run_agrees(sim):
 
 @pytest.mark.parametrize("fault,text", [("nan", "NaN/inf in"), ("outside", "left the domain")])
 def test_divergence_is_detected_alike(sim, fault, text):
-    cpu_msg, gpu_msg = (str(m) for m in sim[f"ver_diverged_{fault}"])
+    cpu_msg, gpu_msg = (str(m) for m in sim[f"sym_diverged_{fault}"])
     assert cpu_msg.startswith("SimulationDiverged") and text in cpu_msg
     assert gpu_msg == cpu_msg
 
 
 @pytest.mark.slow
 def test_long_symplectic_run_agrees(tmp_path_factory):
-    long = _run_subprocess(tmp_path_factory, LONG_STEPS, 0, 0)
+    long = _run_subprocess(tmp_path_factory, LONG_STEPS, 0)
     # rounding differences grow with the particles' chaotic motion (x10 over 300 more steps)
     _check_run(long, "sym", LONG_STEPS, loosen=10.0)
 

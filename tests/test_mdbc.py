@@ -104,9 +104,11 @@ def test_still_water_with_mdbc_is_hydrostatic_in_the_fluid_and_in_the_walls():
     assert np.abs(err).max() < 0.02, np.abs(err).max()
 
 
-def test_a_scene_asking_for_the_removed_gradient_correction_is_refused_in_one_line(tmp_path):
-    """The kernel gradient correction was taken out (docs/notes/kernel-gradient-correction.md): a scene
-    that still names it is refused before any tank is built, naming the file and the key."""
+@pytest.mark.parametrize("line, key", [('gradient_correction = "surface"', "gradient_correction"),
+                                       ('scheme = "verlet"', "scheme")])
+def test_a_scene_asking_for_a_removed_option_is_refused_in_one_line(tmp_path, line, key):
+    """The kernel gradient correction (docs/notes/kernel-gradient-correction.md) and the Verlet scheme were
+    taken out: a scene that still names one is refused before any tank is built, naming the file and the key."""
     from pathlib import Path
 
     from wavegym.errors import SceneError
@@ -115,8 +117,8 @@ def test_a_scene_asking_for_the_removed_gradient_correction_is_refused_in_one_li
     tiny = (Path(__file__).resolve().parent.parent / "configs" / "tiny.toml").read_text()
     assert tiny.rstrip().splitlines()[-1].startswith(("[numerics]", "settle", "coef", "dp", "lattice", "preset"))
     path = tmp_path / "old.toml"
-    path.write_text(tiny.rstrip() + '\ngradient_correction = "surface"\n')
+    path.write_text(tiny.rstrip() + f"\n{line}\n")
     with pytest.raises(SceneError) as e:
         load_scene(str(path))
     msg = str(e.value)
-    assert "\n" not in msg and "old.toml" in msg and "gradient_correction" in msg, msg
+    assert "\n" not in msg and "old.toml" in msg and key in msg, msg

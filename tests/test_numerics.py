@@ -73,7 +73,7 @@ def test_every_bound_is_enforced_alike_by_the_scene_and_sph_config(field):
 
 
 def test_the_choices_are_the_schemas():
-    for field in (numerics.BY_NAME["diffusion"], numerics.BY_NAME["scheme"]):
+    for field in (numerics.BY_NAME["diffusion"], numerics.BY_NAME["boundary"]):
         msg = _scene_error(f'{field.name} = "fancy"')
         assert f"[numerics].{field.name} must be one of {', '.join(map(repr, field.choices))}, got 'fancy'" in msg
         assert "must be one of" in _config_error(**{field.name: "fancy"})

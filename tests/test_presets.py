@@ -71,9 +71,10 @@ def test_a_scene_without_numerics_gets_the_wave_preset_and_its_plan_runs_it():
 def test_the_paper_preset_is_the_papers_table_3_and_keys_go_on_top_of_a_preset():
     paper = parse_scene(USER + '[numerics]\npreset = "paper"\n')
     cfg = plan(paper, model="sph").sph_config
-    # Wendland, symplectic, alpha 1e-4, coefsound 20, coefh 2, CFL 0.3, delta-SPH 0.1 (Molteni-Colagrossi)
-    assert (cfg.coefh, cfg.diffusion, cfg.alpha, cfg.coefsound, cfg.cfl, cfg.delta, cfg.scheme) == \
-        (2.0, "molteni", 1e-4, 20.0, 0.3, 0.1, "symplectic")
+    # Wendland, symplectic (the solver's only scheme), alpha 1e-4, coefsound 20, coefh 2, CFL 0.3,
+    # delta-SPH 0.1 (Molteni-Colagrossi)
+    assert (cfg.coefh, cfg.diffusion, cfg.alpha, cfg.coefsound, cfg.cfl, cfg.delta) == \
+        (2.0, "molteni", 1e-4, 20.0, 0.3, 0.1)
     assert (cfg.velocity_filter, cfg.laminar_nu, cfg.settle_coefh) == (0.0, 0.0, 0.0)
     over = parse_scene(USER + '[numerics]\npreset = "paper"\ncoefh = 1.8\n')
     assert "numerics: the 'paper' preset; set on top: coefh 1.8" in plan(over, model="sph").describe()

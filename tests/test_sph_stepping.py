@@ -52,17 +52,17 @@ def _python_loop(tank):
     tank.solver.advance = Solver.advance.__get__(tank.solver)
 
 
-@pytest.mark.parametrize("scheme, numerics", [
-    ("symplectic", {}), ("verlet", {}),
+@pytest.mark.parametrize("numerics", [
+    {},
     # the optional stages: mDBC's ghosts given the piston's velocity at each evaluation, shifting after each step
-    ("symplectic", dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian")),
+    dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian"),
     # the velocity filter every few steps, after a sort
-    ("symplectic", dict(velocity_filter=60.0))])
-def test_compiled_loop_is_the_python_loop_and_the_step_by_step_loop(scheme, numerics):
+    dict(velocity_filter=60.0)])
+def test_compiled_loop_is_the_python_loop_and_the_step_by_step_loop(numerics):
     runs = {}
     for how in ("compiled", "python", "one_per_call"):
         # the Python loop searches the cells after every sort: so does the compiled one without a list
-        tank = SPHTank(_config(scheme=scheme, neighbour_skin=0.0, **numerics), motion=_env_motion(), cache_dir=False)
+        tank = SPHTank(_config(neighbour_skin=0.0, **numerics), motion=_env_motion(), cache_dir=False)
         tank.settle()
         if how == "python":
             _python_loop(tank)

@@ -57,7 +57,7 @@ class _Sine:
 def _cases(quick: bool, backend: str = "cpu"):
     """(name, dict of SPHConfig fields, moving piston?)"""
     ref = dict(length=6.0, depth=0.4, dp=0.01, coefh=throughput.BENCH_COEFH, diffusion="molteni", delta=0.1,
-               boundary_layers=3, scheme="symplectic", cfl=0.2, alpha=0.01)
+               boundary_layers=3, cfl=0.2, alpha=0.01)
     cases = [("piston_tank_6m_dp1cm", ref, True)]
     if backend == "cuda":
         # scaling with particle count: ~1e5 .. 2.4e6 particles, then the target size with the piston moving
@@ -68,8 +68,6 @@ def _cases(quick: bool, backend: str = "cpu"):
     still_dps = (0.02, 0.01) if quick else (0.02, 0.01, 0.007)
     for dp in still_dps:
         cases.append((f"still_water_6m_dp{dp * 1000:g}mm", dict(ref, dp=dp), False))
-    if not quick:
-        cases.append(("piston_tank_6m_dp1cm_verlet", dict(ref, scheme="verlet"), True))
     return cases
 
 
@@ -274,7 +272,7 @@ def run_case(name, fields, moving, steps, repeat, backend="cpu", warmup_steps=No
         # per CPU-second of the whole process (all its threads), and the cores it kept busy on average
         "particle_steps_per_cpu_s": statistics.median(cpu_rates),
         "cores_busy": statistics.median(busy),
-        # counted: 2 for both schemes (Symplectic: start and midpoint; Verlet: start and after the drift)
+        # counted: 2 (the Symplectic step's start and midpoint)
         "force_evaluations_per_step": statistics.median(evals),
         "bytes_per_particle": tank.memory_bytes() / tank.n_particles,
         "dt": tank.dt_last,

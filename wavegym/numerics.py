@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 DIFFUSION_VARIANTS = ("molteni", "fourtakas", "none")
-SCHEMES = ("symplectic", "verlet")
 BOUNDARIES = ("dbc", "mdbc")
 BOUNDARY_SLIPS = ("no-slip", "free-slip")
 SHIFTINGS = ("none", "fickian")
@@ -106,7 +105,6 @@ FIELDS: tuple[Field, ...] = (
     Field("alpha", 0.01, "Monaghan artificial viscosity", ge=0),
     Field("delta", 0.1, "density diffusion coefficient (0 switches it off)", ge=0),
     Field("diffusion", "fourtakas", "density diffusion term", choices=DIFFUSION_VARIANTS),
-    Field("scheme", "symplectic", "time integrator", choices=SCHEMES),
     Field("damping_length", 0.0, "length (m) of the damping zone at the far end; None: the planner's "
           "(one local wavelength)", ge=0, planned=True),
     Field("damping_beta", 10.0, "damping zone strength (1/s): velocities scaled by 1 - dt beta ((x - x0)/L)^2",
@@ -175,16 +173,17 @@ BY_NAME: dict[str, Field] = {f.name: f for f in FIELDS}
 #: none), its own keys go on top, and a key the preset leaves out takes the field's default above
 PRESETS: dict[str, dict] = {
     # the numerics the project validates waves with (docs/notes/velocity-filter.md, docs/validation.md):
-    # the paper's Table 3 kernel, scheme, CFL, sound speed and delta-SPH, with coefh 1.5 settled at
-    # 1.2, the fourth-order velocity filter at 30/s, water's laminar viscosity instead of the artificial
-    # one, and Fourtakas diffusion.  A Kobe wave (A = 33 mm, dp 20 mm) loses 0.53 % of its height per
-    # wavelength with them, 5.5 % with coefh 1.2 and alpha 1e-4; still water's bottom within 0.5 %
+    # the paper's Table 3 kernel, Symplectic scheme (the solver's only one), CFL, sound speed and
+    # delta-SPH, with coefh 1.5 settled at 1.2, the fourth-order velocity filter at 30/s, water's
+    # laminar viscosity instead of the artificial one, and Fourtakas diffusion.  A Kobe wave (A = 33 mm,
+    # dp 20 mm) loses 0.53 % of its height per wavelength with them, 5.5 % with coefh 1.2 and alpha 1e-4;
+    # still water's bottom within 0.5 %
     "wave": dict(coefh=1.5, settle_coefh=1.2, velocity_filter=30.0, coefsound=20.0, cfl=0.3, alpha=0.0,
-                 laminar_nu=1e-6, delta=0.1, diffusion="fourtakas", scheme="symplectic"),
+                 laminar_nu=1e-6, delta=0.1, diffusion="fourtakas"),
     # the reference paper's DualSPHysics 4.0 set (its Table 3): Wendland, symplectic, alpha 1e-4,
     # coefsound 20, coefh 2, CFL 0.3, delta-SPH 0.1 (Molteni-Colagrossi's, the only one 4.0 had)
     "paper": dict(coefh=2.0, settle_coefh=0.0, velocity_filter=0.0, coefsound=20.0, cfl=0.3, alpha=1e-4,
-                  laminar_nu=0.0, delta=0.1, diffusion="molteni", scheme="symplectic"),
+                  laminar_nu=0.0, delta=0.1, diffusion="molteni"),
     # the solver's field defaults alone: the fewest neighbours (coefh 1.2) and alpha 0.01, which costs
     # a wave several per cent of its height per wavelength; cheap tanks for tests and still water
     "plain": {},

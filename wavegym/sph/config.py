@@ -12,11 +12,11 @@ from .. import numerics
 #: (docs/notes/env-step-speed.md)
 CPU_LIST_BELOW = 32768
 from ..bodies import Obstacle
-from ..numerics import DIFFUSION_VARIANTS, SCHEMES, default
+from ..numerics import DIFFUSION_VARIANTS, default
 from ..probes import Probe
 from ..theory import G, RHO_WATER
 
-__all__ = ["DIFFUSION_VARIANTS", "SCHEMES", "Obstacle", "SPHConfig"]
+__all__ = ["DIFFUSION_VARIANTS", "Obstacle", "SPHConfig"]
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,6 @@ class SPHConfig:
     alpha: float = default("alpha")
     delta: float = default("delta")
     diffusion: str = default("diffusion")
-    scheme: str = default("scheme")
     damping_length: float = default("damping_length")
     damping_beta: float = default("damping_beta")
     wall_height: Optional[float] = None
@@ -69,8 +68,6 @@ class SPHConfig:
     min_dt_fraction: float = 1e-3
     #: the piston may move this far (m) either way from rest; sizes the grid
     piston_travel: float = 0.25
-    #: rebuild the neighbour cells / reorder particles every this many steps (without a neighbour list)
-    sort_every: int = 1
     #: the CPU's pair loop lists each particle's neighbours out to (2 + neighbour_skin) h and keeps the
     #: list (and the sort) while no particle can have moved neighbour_skin h / 2: the same pairs, fewer
     #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step),
@@ -112,7 +109,6 @@ class SPHConfig:
         need(self.output_dt > 0, "output_dt", "must be > 0")
         need(self.settle_beta >= 0, "settle_beta", "must be >= 0")
         need(self.piston_travel > 0, "piston_travel", "must be > 0")
-        need(self.sort_every >= 1, "sort_every", "must be >= 1")
         need(0 <= self.neighbour_skin <= 1, "neighbour_skin", "must be in [0, 1] (a fraction of h)")
         need(self.relaxation_length >= 0 and self.relaxation_rate >= 0 and self.relaxation_refresh > 0,
              "relaxation_length", "relaxation_length and relaxation_rate must be >= 0, relaxation_refresh > 0")

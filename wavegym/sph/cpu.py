@@ -47,7 +47,7 @@ from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUT
 # reassociate its sums (fastmath).
 _stage = dict(inline="never", error_model="numpy")
 (cell_of, equation_of_state_over, rates_over, clear_rates_over, rates_symmetric_over, limits_over, predictor_over,
- corrector_over, verlet_kick_drift_over, verlet_kick_over, fluid_fraction_over, pressure_at_point,
+ corrector_over, fluid_fraction_over, pressure_at_point,
  leaked_over, relax_over) = stages.build(nb.njit(inline="always"), nb.njit(**_stage), nb.njit(fastmath=True, **_stage))
 
 pairs_listed_over, rates_listed_over = stages.build_listed(nb.njit(inline="always"), nb.njit(**_stage),
@@ -225,7 +225,7 @@ class Neighbours(NamedTuple):
     zb: object
     #: listed[0] = 1 while the list holds the pairs of the particles' present order
     listed: object
-    #: (2h + skin)^2 and skin / 2; on = 0: no list (a sort every sort_every steps, cells searched)
+    #: (2h + skin)^2 and skin / 2; on = 0: no list (a sort every step, cells searched)
     r_list2: float
     half_skin: float
     on: int
@@ -350,26 +350,6 @@ def corrector(P, R, S0, C, S):
         return
     for c in prange(n_chunks(n)):
         corrector_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, S0, C, S)
-
-
-@pjit
-def verlet_kick_drift(P, R, C, S):
-    n = P.x.shape[0]
-    if n < SERIAL_BELOW:
-        verlet_kick_drift_over(0, n, 1, P, R, C, S)
-        return
-    for c in prange(n_chunks(n)):
-        verlet_kick_drift_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C, S)
-
-
-@pjit
-def verlet_kick(P, R, C, S):
-    n = P.x.shape[0]
-    if n < SERIAL_BELOW:
-        verlet_kick_over(0, n, 1, P, R, C, S)
-        return
-    for c in prange(n_chunks(n)):
-        verlet_kick_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, R, C, S)
 
 
 @pjit
@@ -710,7 +690,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
                 if need:
                     return RunResult(NEIGHBOURS_FULL, float(need), t, steps, piston_x, dt_last, dmax_seen, evals,
                                      done)
-        elif steps % L.sort_every == 0 or due:
+        else:
             outside = sort_all(W)
             if outside:
                 return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -737,24 +717,18 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
             x1 = piston_x
             uh = 0.0
             u1 = 0.0
-        if L.symplectic:
-            half = Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta)
-            if Q.shape[0]:
-                drive_round(W, Q, open_stage(Q, PREDICT, half, chunks), chunks)
-            else:
-                predictor(W.P, W.R, W.S0, W.C, half)
-            force(W, uh, Q, unliteral(AFTER_PAIRS, Q))  # limits not needed
-            evals += 1
-            whole = Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta)
-            if Q.shape[0]:
-                drive_round(W, Q, open_stage(Q, CORRECT, whole, chunks), chunks)
-            else:
-                corrector(W.P, W.R, W.S0, W.C, whole)
+        half = Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta)
+        if Q.shape[0]:
+            drive_round(W, Q, open_stage(Q, PREDICT, half, chunks), chunks)
         else:
-            verlet_kick_drift(W.P, W.R, W.C, Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-            force(W, u1, Q, unliteral(AFTER_PAIRS, Q))  # limits not needed
-            evals += 1
-            verlet_kick(W.P, W.R, W.C, Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
+            predictor(W.P, W.R, W.S0, W.C, half)
+        force(W, uh, Q, unliteral(AFTER_PAIRS, Q))  # limits not needed
+        evals += 1
+        whole = Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta)
+        if Q.shape[0]:
+            drive_round(W, Q, open_stage(Q, CORRECT, whole, chunks), chunks)
+        else:
+            corrector(W.P, W.R, W.S0, W.C, whole)
         # optional per-particle stages run here, once per step, after the integrator
         after_step(W, L, dt)
         piston_x = x1
@@ -964,7 +938,7 @@ _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, filter_velocities,
                     filter_listed,
                     interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
-                    reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps, verlet_kick_drift, verlet_kick,
+                    reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
                     _list_starts, _list_built, build_neighbours_team, force, team_task,
                     _put_step, _step_of, open_stage, unliteral, take_tasks, drive_round, team_serve, team_member,
@@ -993,7 +967,7 @@ class CpuSolver(Solver):
 
     name = "cpu"
     # (the table's pair loop is the gather; interact() below runs the pair-once loop)
-    kernels = Kernels(equation_of_state, interact_gather, predictor, corrector, verlet_kick_drift, verlet_kick,
+    kernels = Kernels(equation_of_state, interact_gather, predictor, corrector,
                       fluid_fraction_column, pressure_at, relax, boundary_densities, shift_of, shift_apply,
                       filter_fit, filter_apply)
 

@@ -56,7 +56,7 @@ _dev = cuda.jit(device=True)
 # the stages shared line for line with the CPU
 # (rates_symmetric writes to neighbours: it would need atomics here; the GPU gathers)
 (cell_of, equation_of_state_over, rates_over, _, _, limits_over, predictor_over, corrector_over,
- verlet_kick_drift_over, verlet_kick_over, fluid_fraction_over, pressure_at_point,
+ fluid_fraction_over, pressure_at_point,
  leaked_over, relax_over) = stages.build(_dev)
 
 boundary_densities_over = stages.build_boundary(_dev)
@@ -246,16 +246,6 @@ def _corrector(P, R, S0, C, S):
 
 
 @cuda.jit
-def _verlet_kick_drift(P, R, C, S):
-    verlet_kick_drift_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, R, C, S)
-
-
-@cuda.jit
-def _verlet_kick(P, R, C, S):
-    verlet_kick_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, R, C, S)
-
-
-@cuda.jit
 def _relax(P, pid, Z):
     relax_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, pid, Z)
 
@@ -353,7 +343,7 @@ class CudaSolver(Solver):
     """The particle arrays on a CUDA device; one small copy to the host per time step."""
 
     name = "cuda"
-    kernels = Kernels(_equation_of_state, _interact, _predictor, _corrector, _verlet_kick_drift, _verlet_kick,
+    kernels = Kernels(_equation_of_state, _interact, _predictor, _corrector,
                       _fluid_fraction_column, _pressure_at, _relax, _boundary_densities, _shift_of, _shift_apply,
                       _filter_fit, _filter_apply)
     rate_dtype = np.float32

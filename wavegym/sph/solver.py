@@ -32,8 +32,6 @@ class Kernels(NamedTuple):
     interact: object  # (P, G, C, R)
     predictor: object  # (P, R, S0, C, S)
     corrector: object  # (P, R, S0, C, S)
-    verlet_kick_drift: object  # (P, R, C, S)
-    verlet_kick: object  # (P, R, C, S)
     fluid_fraction_column: object  # (xp, dz, P, G, C, frac), over the heights k dz
     pressure_at: object  # (xp, zp, P, G, C, out): out[0] = the pressure
     relax: object  # (P, pid, Z): the generation zone of a coupled window
@@ -169,12 +167,6 @@ class Solver:
     def corrector(self, S: Step) -> None:
         self._run(self.kernels.corrector, self.n, self.state(), self.rates(), self.start(), self.constants, S)
 
-    def verlet_kick_drift(self, S: Step) -> None:
-        self._run(self.kernels.verlet_kick_drift, self.n, self.state(), self.rates(), self.constants, S)
-
-    def verlet_kick(self, S: Step) -> None:
-        self._run(self.kernels.verlet_kick, self.n, self.state(), self.rates(), self.constants, S)
-
     # --- the generation zone of a coupled window -----------------------------------
     def allocate_targets(self) -> None:
         """Target velocities (zero) for every particle id, for :meth:`relax`."""
@@ -231,10 +223,9 @@ class Solver:
         dt_last = 0.0
         while t < t_target - 1e-12 and done < max_steps:
             due = filter_due(self.vf_rate, self.vf_elapsed[0])
-            if steps % L.sort_every == 0 or due:
-                outside = self.sort(defer=True)
-                if outside:
-                    return RunResult(OUTSIDE, outside, t, steps, piston_x, dt_last, dmax_seen, evals, done)
+            outside = self.sort(defer=True)  # every step: no neighbour list on this loop
+            if outside:
+                return RunResult(OUTSIDE, outside, t, steps, piston_x, dt_last, dmax_seen, evals, done)
             if due:
                 self.filter_velocities()
             self.interact(piston_at(T, t)[1] if L.moving else 0.0)
@@ -258,16 +249,10 @@ class Solver:
             else:
                 xh = x1 = piston_x
                 uh = u1 = 0.0
-            if L.symplectic:
-                self.predictor(Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-                self.interact(uh)
-                evals += 1
-                self.corrector(Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
-            else:
-                self.verlet_kick_drift(Step(dt, x1 - piston_x, u1, L.damp_x0, L.damp_x1, L.beta))
-                self.interact(u1)
-                evals += 1
-                self.verlet_kick(Step(dt, 0.0, u1, L.damp_x0, L.damp_x1, L.beta))
+            self.predictor(Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
+            self.interact(uh)
+            evals += 1
+            self.corrector(Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
             self.after_step(L, dt)
             piston_x = x1
             t = t + dt

@@ -222,8 +222,6 @@ class Stages(NamedTuple):
     step_limits: object
     predictor: object
     corrector: object
-    verlet_kick_drift: object
-    verlet_kick: object
     fluid_fraction: object
     pressure_at: object
     leaked: object
@@ -456,31 +454,6 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
             else:
                 boundary(i, P, C, S)
 
-    def verlet_kick_drift(lo, hi, stride, P, R, C, S):
-        """First half of a kick-drift-kick step: u += dt/2 a, x += dt u, rho += dt/2 drho."""
-        dt = S.dt
-        for i in range(lo, hi, stride):
-            P.rho[i] = P.rho[i] + 0.5 * dt * R.drho[i]
-            if P.kind[i] == FLUID:
-                P.u[i] = P.u[i] + 0.5 * dt * R.ax[i]
-                P.w[i] = P.w[i] + 0.5 * dt * R.az[i]
-                P.x[i] = P.x[i] + dt * P.u[i]
-                P.z[i] = P.z[i] + dt * P.w[i]
-            else:
-                boundary(i, P, C, S)
-
-    def verlet_kick(lo, hi, stride, P, R, C, S):
-        """Second half: u += dt/2 a(new), rho += dt/2 drho(new), then the sponge."""
-        dt = S.dt
-        for i in range(lo, hi, stride):
-            P.rho[i] = P.rho[i] + 0.5 * dt * R.drho[i]
-            if P.kind[i] == FLUID:
-                f = sponge(P.x[i], S.damp_x0, S.damp_x1, dt, S.beta)
-                P.u[i] = (P.u[i] + 0.5 * dt * R.ax[i]) * f
-                P.w[i] = (P.w[i] + 0.5 * dt * R.az[i]) * f
-            elif P.rho[i] < C.rho0:
-                P.rho[i] = C.rho0
-
     def fluid_fraction(lo, hi, stride, xp, dz, P, G, C, frac):
         """Kernel-interpolated fluid fraction frac[k] = sum_b V_b W at (xp, k dz), over
         the fluid particles in ascending order."""
@@ -597,7 +570,7 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
 
     return Stages(compile(cell_of), compile_stage(equation_of_state), compile_pair(rates), compile_stage(clear_rates),
                   compile_pair(rates_symmetric),
-                  *(compile_stage(f) for f in (step_limits, predictor, corrector, verlet_kick_drift, verlet_kick,
+                  *(compile_stage(f) for f in (step_limits, predictor, corrector,
                                                fluid_fraction, pressure_at, leaked, relax)))
 
 

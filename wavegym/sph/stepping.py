@@ -58,9 +58,7 @@ class LoopConstants(NamedTuple):
     c0: float
     #: dt below this stops the run (DT_COLLAPSE)
     min_dt: float
-    sort_every: int
     max_density_ratio: float
-    symplectic: int
     #: 1: the piston follows the table; 0: it stays where it is (settling)
     moving: int
     piston_travel: float

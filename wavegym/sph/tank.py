@@ -454,7 +454,7 @@ class SPHTank(WaveModel):
             table = self._still_table
         c0 = self.solver.constants.c0
         L = LoopConstants(float(cfg.cfl), float(self.h), float(c0), float(cfg.min_dt_fraction * self.h * cfg.cfl / c0),
-                          int(cfg.sort_every), float(cfg.max_density_ratio), int(cfg.scheme == "symplectic"),
+                          float(cfg.max_density_ratio),
                           int(moving), float(cfg.piston_travel), float(damp_x0), float(damp_x1), float(beta))
         if moving and cfg.relaxation_length > 0:
             # a coupled window's generation zone relaxes after every step, in the loop; the loop

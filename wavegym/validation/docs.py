@@ -109,8 +109,7 @@ def speed(root: Path) -> str:
 
 
 BENCH_CASES = (("piston_tank_6m_dp1cm", "piston tank, Symplectic"), ("still_water_6m_dp20mm", "still water, dp 20 mm"),
-               ("still_water_6m_dp10mm", "still water, dp 10 mm"), ("still_water_6m_dp7mm", "still water, dp 7 mm"),
-               ("piston_tank_6m_dp1cm_verlet", "piston tank, Verlet"))
+               ("still_water_6m_dp10mm", "still water, dp 10 mm"), ("still_water_6m_dp7mm", "still water, dp 7 mm"))
 
 
 def bench_cases(root: Path) -> str:
