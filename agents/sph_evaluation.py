@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import statistics
 import sys
 from pathlib import Path
@@ -81,8 +82,13 @@ def summarise(records: list[dict]) -> list[dict]:
         errs = [abs(r["episode"]["rel_error"]) for r in rs]
         t5 = [r["episode"]["settle_time_s"] for r in rs]
         held = [v for v in t5 if v is not None]
-        rows.append({"scene": scene, "controller": controller, "episode_seconds": seconds, "episodes": len(rs),
-                     "seeds": len({r["settings"]["run"] for r in rs}),
+        runs = sorted({r["settings"]["run"] for r in rs})
+        # a policy's row names its training run without the seed (the seeds are pooled)
+        trained = ", ".join(sorted({re.sub(r"_s[0-9]+$", "", n) for n in runs}))
+        label = f"policy (`{trained}`)" if controller == "policy" else LABELS[controller]
+        rows.append({"scene": scene, "controller": controller, "label": label, "episode_seconds": seconds,
+                     "episodes": len(rs),
+                     "seeds": len(runs),
                      "targets_mm": sorted({round(r["settings"]["target_m"] * 1e3, 1) for r in rs}),
                      "mean_abs_error": statistics.fmean(errs), "max_abs_error": max(errs),
                      "held": len(held), "mean_t5_s": statistics.fmean(held) if held else None,
@@ -98,7 +104,7 @@ def markdown(rows: list[dict]) -> str:
     for r in rows:
         worst_t5 = "never" if r["max_t5_s"] is None else f"{r['max_t5_s']:.1f}"  # some episode never held it
         mean_t5 = "never" if r["mean_t5_s"] is None else f"{r['mean_t5_s']:.1f}"
-        lines.append(f"| {Path(r['scene']).stem} ({r['particles']:,} particles) | {LABELS.get(r['controller'])} | "
+        lines.append(f"| {Path(r['scene']).stem} ({r['particles']:,} particles) | {r['label']} | "
                      f"{r['episodes']} ({r['seeds']}) | {', '.join(f'{t:g}' for t in r['targets_mm'])} | "
                      f"{100 * r['mean_abs_error']:.1f} % | {100 * r['max_abs_error']:.1f} % | {r['held']} of "
                      f"{r['episodes']} | {mean_t5} | {worst_t5} | {r['cpu_seconds_per_episode']:.0f} |")

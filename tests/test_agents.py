@@ -441,8 +441,8 @@ def test_sph_evaluation_records_resume_and_pool_the_seeds(tmp_path):
     assert ran
     # the report over hand-made records of two seeds: the pooled figures
     code = sev.code_version()
-    for run, target, err, t5, c in (("s0", 0.03, 0.02, 10.0, code), ("s0", 0.06, -0.08, None, code),
-                                    ("s1", 0.03, 0.04, 14.0, code), ("s1", 0.06, 0.5, 9.0, "other code")):
+    for run, target, err, t5, c in (("ppo_x_s0", 0.03, 0.02, 10.0, code), ("ppo_x_s0", 0.06, -0.08, None, code),
+                                    ("ppo_x_s1", 0.03, 0.04, 14.0, code), ("ppo_x_s1", 0.06, 0.5, 9.0, "other code")):
         r = {"settings": sev.episode_settings("training", "policy", run, target, 30.0, "m" + run, code=c,
                                               numerics=sev.scene_numerics("training")),
              "env": {"particles": 4524}, "episode": {"height_m": target * (1 + err), "rel_error": err,
@@ -451,9 +451,9 @@ def test_sph_evaluation_records_resume_and_pool_the_seeds(tmp_path):
     sev.report(tmp_path)
     rows = {r["controller"]: r for r in json.loads((tmp_path / "report.json").read_text())}
     pol = rows["policy"]
-    assert pol["episodes"] == 3 and pol["seeds"] == 2 and pol["held"] == 2
+    assert pol["episodes"] == 3 and pol["seeds"] == 2 and pol["held"] == 2 and pol["label"] == "policy (`ppo_x`)"
     assert pol["mean_abs_error"] == pytest.approx((0.02 + 0.08 + 0.04) / 3) and pol["max_abs_error"] == 0.08
     assert pol["mean_t5_s"] == pytest.approx(12.0) and pol["max_t5_s"] is None  # one episode never held it
     md = (tmp_path / "report.md").read_text()
-    assert "| policy | 3 (2) |" in md and "1 record of other code left out" in md  # not pooled: it awaits a run
+    assert "| policy (`ppo_x`) | 3 (2) |" in md and "1 record of other code left out" in md  # not pooled: it awaits a run
     assert "training: the `wave` preset with cfl 0.25, coefsound 14, dp 0.02" in md

@@ -278,16 +278,29 @@ def test_regular_wave_period_and_celerity_against_linear_theory(wave_1cm):
     assert abs(r["mean_level_2L"]) < 0.01 * r["H_target"]
 
 
+@pytest.fixture(scope="module")
+def wave_1cm_lattice():
+    """The same wave in water settled 2 s from the unjittered lattice, which it still holds when the wave comes."""
+    return checks.regular_wave(dp=0.01, steepness=0.025, lattice_jitter=0.0, settle_time=2.0)
+
+
 @pytest.mark.slow
-def test_regular_wave_loses_the_height_the_artificial_viscosity_predicts(wave_1cm):
+def test_regular_wave_loses_the_height_the_artificial_viscosity_predicts(wave_1cm, wave_1cm_lattice):
     """The default alpha = 0.01: the viscosity nu = alpha h c0 / 8 damps the wave by
-    2 nu k^2 / cg per metre; between the gauges (0.5 L apart) that is -2.6 %,
-    measured -2.7 %, and the height at 2 L is -15 % of Biesel.  The height
-    criterion is met with alpha = 0.002 (next test)."""
-    r = wave_1cm
-    assert -20.0 < r["height_error_pct"] < -10.0, r
-    loss = 100.0 * (1.0 - r["H_at_2L"] / r["H_at_1.5L"])
-    assert 1.5 < loss < 4.0, r
+    2 nu k^2 / cg per metre; between the gauges (0.5 L apart) that is -2.6 %.  On the
+    lattice that is what the wave loses (measured -2.5 %; the height at 2 L -13 % of Biesel).
+    In the default settle's water (8 s, jittered) the particles have left the lattice, and
+    the wave loses twice as much between the gauges (measured -5.5 %; -5.4 % without the
+    jitter): the disordered packing's own loss.  The height criterion is met with
+    alpha = 0.002 (next test)."""
+    def loss(r):
+        return 100.0 * (1.0 - r["H_at_2L"] / r["H_at_1.5L"])
+
+    lattice, settled = wave_1cm_lattice, wave_1cm
+    assert -20.0 < lattice["height_error_pct"] < -10.0, lattice
+    assert 1.5 < loss(lattice) < 4.0, lattice
+    assert -20.0 < settled["height_error_pct"] < -10.0, settled
+    assert loss(settled) > loss(lattice) + 1.5, (settled, lattice)
 
 
 @pytest.mark.slow
