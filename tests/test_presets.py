@@ -184,3 +184,22 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
             assert r["dp"] >= 0.015 and all(g["measured"] >= 0.95 for g in r["gauges"])
             assert all(abs(g["measured"] - g["predicted"]) <= 0.02 for g in r["gauges"])
     assert seen >= 8
+
+
+def test_a_held_out_run_of_other_solver_code_is_run_again(tmp_path):
+    """The study keeps a completed run only for the same dp and the same solver sources."""
+    import json
+
+    from wavegym.validation import heldout
+    from wavegym.validation.cache import code_version
+
+    code = code_version("sph")
+    summary = {"status": "completed", "plan": {"dp": 0.02}, heldout.SOLVER_CODE: code}
+    (tmp_path / heldout.SUMMARY).write_text(json.dumps(summary))
+    assert heldout.completed_run(tmp_path, 0.02, code) == summary
+    assert heldout.completed_run(tmp_path, 0.02, "other code") is None
+    assert heldout.completed_run(tmp_path, 0.03, code) is None
+    assert heldout.completed_run(tmp_path) == summary  # the report reads any completed run
+    summary.pop(heldout.SOLVER_CODE)  # a run made before the key: run again
+    (tmp_path / heldout.SUMMARY).write_text(json.dumps(summary))
+    assert heldout.completed_run(tmp_path, 0.02, code) is None

@@ -293,14 +293,11 @@ def test_regular_wave_loses_the_height_the_artificial_viscosity_predicts(wave_1c
     the wave loses twice as much between the gauges (measured -5.5 %; -5.4 % without the
     jitter): the disordered packing's own loss.  The height criterion is met with
     alpha = 0.002 (next test)."""
-    def loss(r):
-        return 100.0 * (1.0 - r["H_at_2L"] / r["H_at_1.5L"])
-
     lattice, settled = wave_1cm_lattice, wave_1cm
     assert -20.0 < lattice["height_error_pct"] < -10.0, lattice
-    assert 1.5 < loss(lattice) < 4.0, lattice
+    assert 1.5 < lattice["loss_between_gauges_pct"] < 4.0, lattice
     assert -20.0 < settled["height_error_pct"] < -10.0, settled
-    assert loss(settled) > loss(lattice) + 1.5, (settled, lattice)
+    assert settled["loss_between_gauges_pct"] > lattice["loss_between_gauges_pct"] + 1.5, (settled, lattice)
 
 
 @pytest.mark.slow

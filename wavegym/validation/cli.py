@@ -187,10 +187,10 @@ def configure(p: argparse.ArgumentParser) -> None:
 
     ho = sub.add_parser("heldout", help="scenes no model was fitted on, run as planned: predicted vs measured height",
                         description="Plans each scene on the SPH tier, runs it as planned into <out>/<scene>/ (a "
-                                    "completed run of the same dp is kept: the study resumes), then tables each "
-                                    "gauge's height against the linear tier's and the planner's prediction, the bed "
-                                    "sensor against its own wave, CPU seconds against the plan (heldout.md, "
-                                    "heldout.json).")
+                                    "completed run of the same dp and solver code is kept: the study resumes), then "
+                                    "tables each gauge's height against the linear tier's and the planner's "
+                                    "prediction, the bed sensor against its own wave, CPU seconds against the plan "
+                                    "(heldout.md, heldout.json).")
     ho.add_argument("scenes", nargs="*", type=Path,
                     help="scene files (default: configs/heldout/*.toml of a source checkout)")
     ho.add_argument("--out", type=Path, default=DEFAULT_OUT / "heldout",

@@ -184,7 +184,7 @@ def regular_wave(period: float = 0.9, depth: float = 0.2, steepness: float = 0.0
                     output_dt=period / 50, **numerics)
     ramp = ramp_periods * period
     t_end = ramp + xb / cg + (2.0 + steady_periods) * period
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     tank = SPHTank(cfg, motion=RegularMotion(period, stroke, ramp_time=ramp), cache_dir=False)
     tank.settle()
     tank.advance(t_end)
@@ -205,7 +205,9 @@ def regular_wave(period: float = 0.9, depth: float = 0.2, steepness: float = 0.0
         "mean_level_2L": amp_b.mean_level, "waves": amp_b.n_waves, "period_measured": amp_b.period,
         "celerity": cel.c, "celerity_linear": c_lin, "celerity_error_pct": 100.0 * (cel.c / c_lin - 1.0),
         "max_density_variation": tank.max_density_variation, "leaked": tank.leaked,
+        "loss_between_gauges_pct": 100.0 * (1.0 - amp_b.amplitude / amp_a.amplitude),
         "steps": tank.steps, "t_end": t_end, "wall_seconds": time.perf_counter() - wall0,
+        "cpu_seconds": time.process_time() - cpu0,
     }
 
 
@@ -276,14 +278,16 @@ def report(slow: bool = False, out=print) -> None:
     d = SPHConfig(length=1.0, depth=0.1, dp=0.01)
     phases = " + ".join(f"{t:g} s {'relaxed' if b > 0 else 'free'}" for t, b in d.settle_phases())
     out(f"### Still water (0.6 m x 0.2 m, dp 10 mm, settle {phases}, 2 s run; last second)\n")
-    out(_row("diffusion", "particles", "bottom p error %", "error % at z = h/4, h/2, 3h/4",
-             "mean displacement (dp)", "max displacement (dp)", "max / rms speed (mm/s)", "wall s"))
-    out(_row(*["---"] * 8))
+    out(_row("diffusion", "particles", "bottom sensor p error %", "field 1 dp above the bed %",
+             "error % at z = h/4, h/2, 3h/4", "mean displacement (dp)", "max displacement (dp)",
+             "max / rms speed (mm/s)", "wall s"))
+    out(_row(*["---"] * 9))
     for d in ("fourtakas", "molteni"):
         r = still_water(d)
         e = r["error_pct_by_z"]
         zs = sorted(e)[1:]
-        out(_row(d, f"{r['particles']:,}", f"{r['bottom_error_pct']:+.2f}", ", ".join(f"{e[z]:+.2f}" for z in zs),
+        out(_row(d, f"{r['particles']:,}", f"{r['bottom_error_pct']:+.2f}", f"{r['near_bed_error_pct']:+.2f}",
+                 ", ".join(f"{e[z]:+.2f}" for z in zs),
                  f"{r['mean_displacement_dp']:.3f}", f"{r['max_displacement_dp']:.2f}",
                  f"{1e3 * r['max_speed']:.1f} / {1e3 * r['rms_speed']:.1f}", f"{r['wall_seconds']:.0f}"))
     out("")
@@ -351,15 +355,17 @@ def report(slow: bool = False, out=print) -> None:
     out("")
     if slow:
         out("### Regular wave, T = 0.9 s, h = 0.2 m (kh = 1.19), gauges at 1.5 L and 2 L\n")
-        out(_row("dp (mm)", "H/dp", "particles", "H target (mm)", "H at 1.5 L", "H at 2 L", "height error % at 2 L",
-                 "celerity (m/s)", "linear", "celerity error %", "wall s"))
+        out(_row("dp (mm)", "water", "H/dp", "particles", "H target (mm)", "H at 1.5 L", "H at 2 L",
+                 "height error % at 2 L", "loss between the gauges %", "celerity error %", "CPU s"))
         out(_row(*["---"] * 11))
-        for dp, steep in ((0.02, 0.02), (0.01, 0.025)):
-            r = regular_wave(dp=dp, steepness=steep)
-            out(_row(f"{1e3 * dp:g}", f"{r['H_per_dp']:.1f}", f"{r['particles']:,}", f"{1e3 * r['H_target']:.1f}",
-                     f"{1e3 * r['H_at_1.5L']:.1f}", f"{1e3 * r['H_at_2L']:.1f}", f"{r['height_error_pct']:+.1f}",
-                     f"{r['celerity']:.3f}", f"{r['celerity_linear']:.3f}", f"{r['celerity_error_pct']:+.1f}",
-                     f"{r['wall_seconds']:.0f}"))
+        # the default settle's water, and the water settled 2 s from the unjittered lattice
+        for dp, steep, water, kw in ((0.02, 0.02, "settled", {}), (0.01, 0.025, "settled", {}),
+                                     (0.01, 0.025, "the lattice", dict(lattice_jitter=0.0, settle_time=2.0))):
+            r = regular_wave(dp=dp, steepness=steep, **kw)
+            out(_row(f"{1e3 * dp:g}", water, f"{r['H_per_dp']:.1f}", f"{r['particles']:,}",
+                     f"{1e3 * r['H_target']:.1f}", f"{1e3 * r['H_at_1.5L']:.1f}", f"{1e3 * r['H_at_2L']:.1f}",
+                     f"{r['height_error_pct']:+.1f}", f"{r['loss_between_gauges_pct']:.1f}",
+                     f"{r['celerity_error_pct']:+.1f}", f"{r['cpu_seconds']:.0f}"))
         out("")
 
 
