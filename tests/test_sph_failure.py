@@ -205,7 +205,7 @@ def test_dp_too_coarse_damps_the_wave():
     height (measured -26.4 %); its celerity is within 3.5 % of linear theory.  Measured +3.1 %
     in the default settle's water, +2.7 % without its jitter, +2.3 % on the lattice: at one
     particle per wave height the zero-crossing lag between the gauges moves that much with the
-    packing (at dp 1 cm +1.8-1.9 %, held to 3 % in test_sph_physics.py)."""
+    packing (at dp 1 cm +1.0-1.9 %, held to 3 % in test_sph_physics.py)."""
     r = checks.regular_wave(dp=0.02)
     assert r["H_per_dp"] < 1.1
     assert r["height_error_pct"] < -15.0

@@ -268,7 +268,7 @@ def wave_1cm():
 
 @pytest.mark.slow
 def test_regular_wave_period_and_celerity_against_linear_theory(wave_1cm):
-    """Phase celerity between the gauges at 1.5 L and 2 L within 3 % of L/T (measured +1.4 %)."""
+    """Phase celerity between the gauges at 1.5 L and 2 L within 3 % of L/T (measured +1.0 %)."""
     r = wave_1cm
     assert r["waves"] >= 3
     assert r["period_measured"] == pytest.approx(0.9, rel=0.01)
@@ -291,9 +291,9 @@ def test_regular_wave_loses_the_height_the_artificial_viscosity_predicts(wave_1c
     lattice that is what the wave loses (measured -2.5 %; the height at 2 L -13 % of Biesel).
     In the default settle's water (8 s, jittered) the particles have left the lattice, and
     the wave loses twice as much between the gauges (measured -5.5 %; -5.4 % without the
-    jitter): the disordered packing's own loss.  The height criterion is met with
-    alpha = 0.002 (next test)."""
-    lattice, settled = wave_1cm_lattice, wave_1cm
+    jitter): on a disordered packing Monaghan's term damps about twice its continuum value.
+    The height criterion is met with alpha = 0.002 (next test; docs/notes/settle.md)."""
+    lattice, settled = wave_1cm_lattice, wave_1cm  # measured: 2.5 and 5.5 % between the gauges, -13.4 and -17.9 %
     assert -20.0 < lattice["height_error_pct"] < -10.0, lattice
     assert 1.5 < lattice["loss_between_gauges_pct"] < 4.0, lattice
     assert -20.0 < settled["height_error_pct"] < -10.0, settled
@@ -303,7 +303,8 @@ def test_regular_wave_loses_the_height_the_artificial_viscosity_predicts(wave_1c
 @pytest.mark.slow
 def test_regular_wave_height_with_low_viscosity():
     """alpha = 0.002 (a fifth of the default): the artificial viscosity's damping
-    (nu = alpha h c0 / 8) no longer dominates; measured -7.5 % at 2 L, celerity +1.5 %."""
+    (nu = alpha h c0 / 8) no longer dominates; measured -7.9 % at 2 L, the far gauge 1 % above
+    the near one, celerity +0.4 % (settled water)."""
     r = checks.regular_wave(dp=0.01, steepness=0.025, alpha=0.002)
     assert abs(r["height_error_pct"]) < 10.0, r
     # the wave no longer decays between the gauges by more than 1 %
