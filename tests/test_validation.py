@@ -230,19 +230,20 @@ def test_hydrostatic_coarse():
     paper = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0, numerics=parse_numerics(PAPER_NUMERICS))
     assert paper["hydrostatic_pa"] == pytest.approx(1000 * 9.81 * 1.1)
     assert paper["diffusion"] == "molteni" and paper["coefh"] == 2.0
-    # the bottom sensor reads low: the Molteni diffusion drains the density next to the bottom, more the
-    # longer it runs; the drain is the bottom's more than the column's.  Bottom / mid-depth measured
-    # -26.1 / -8.6 % after the 8 s settle (7 s of it at half the sound speed, settle_coefsound) and 1 s;
-    # -38.6 / -6.0 % when the whole settle ran at c0, mid-depth -2.1 % after a 1 s settle, -2.7 % after 2 s
-    assert paper["error_pct"] < -10.0
-    assert abs(paper["mid_error_pct"]) < 0.36 * abs(paper["error_pct"])  # measured 8.6 / 26.1 = 0.33
+    # the Molteni diffusion drains the density next to the bottom, more the longer it runs; the drain is
+    # the bottom's more than the column's: the field 1 dp above the bed measured -43.4 %, mid-depth -8.65 %
+    # after the 8 s settle (7 s of it at half the sound speed, settle_coefsound) and 1 s
+    assert paper["near_bed_error_pct"] < -10.0
+    assert abs(paper["mid_error_pct"]) < 0.36 * abs(paper["near_bed_error_pct"])  # measured 0.20
+    # at depth/dp 10 and coefh 2 two smoothing lengths (0.62 m) are more than half the depth: the bed sensor
+    # reads the field at mid-depth and carries it down (measured -4.32 %, half of mid-depth's -8.65 %)
+    assert paper["error_pct"] == pytest.approx(paper["mid_error_pct"] / 2, abs=0.05)
     assert paper["max_density_variation"] < 0.01
-    # the Fourtakas diffusion leaves the hydrostatic part alone: the bottom sensor within 2 %
-    # of rho g h (`wavegym validate hydrostatic`'s 2 s: -0.49 %, mid-depth -0.31 %; with coefh 1.2
-    # and alpha 1e-4 -0.06 and +0.22 % after 1 s)
+    # the Fourtakas diffusion leaves the hydrostatic part alone: the bottom sensor, the field 1 dp above the
+    # bed and mid-depth within 2 % of rho g h (measured -0.41, -0.40, -0.40 % after 1 s)
     f = hydrostatic_case(depth=1.1, dp=0.11, duration=1.0)
     assert f["diffusion"] == "fourtakas" and f["coefh"] == 1.5
-    assert abs(f["error_pct"]) < 2.0 and abs(f["mid_error_pct"]) < 2.0
+    assert abs(f["error_pct"]) < 2.0 and abs(f["mid_error_pct"]) < 2.0 and abs(f["near_bed_error_pct"]) < 2.0
 
 
 def test_cli_table5_report_chart(tmp_path, capsys):

@@ -281,6 +281,8 @@ def plot_decay(path, out) -> Path:
 def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: float = 2.0,
                      numerics: tuple = ()) -> dict:
     """A still tank settled and run for ``duration``; bottom pressure (mean of the last half) vs rho g h.
+    The bottom sensor reads the field two smoothing lengths up (at most half the depth) and carries it
+    down; ``near_bed_error_pct`` is the field itself 1 dp above the bed at the end.
 
     The Kobe scenes' numerics, with ``numerics`` ((key, value), ... as ``--numerics``
     gives them) replacing some (``reference.PAPER_NUMERICS``: the paper's Table 3).
@@ -307,10 +309,11 @@ def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: flo
     rho_g = cfg.rho0 * cfg.gravity
     p_bot = float(np.mean(v[late, 0]))
     p_mid = float(np.mean(v[late, 1]))
+    near_bed = 100 * (tank.solver.pressure(length / 2, dp) / (rho_g * (depth - dp)) - 1)
     return {"depth": depth, "dp": dp, "length": length, "duration": duration, "particles": tank.n_particles,
             "pressure_pa": p_bot, "hydrostatic_pa": rho_g * depth, "error_pct": 100 * (p_bot / (rho_g * depth) - 1),
             "mid_pressure_pa": p_mid, "mid_hydrostatic_pa": rho_g * depth / 2,
-            "mid_error_pct": 100 * (p_mid / (rho_g * depth / 2) - 1),
+            "mid_error_pct": 100 * (p_mid / (rho_g * depth / 2) - 1), "near_bed_error_pct": near_bed,
             "std_pa": float(np.std(v[late, 0])), "wall_seconds": wall, "cpu_seconds": cpu,
             "settle_time": cfg.settle_time, "max_density_variation": tank.max_density_variation,
             "coefh": cfg.coefh, "diffusion": cfg.diffusion}
