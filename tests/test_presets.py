@@ -165,7 +165,7 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
     """Every committed run of docs/validation/heldout (scenes no model was fitted on, run as planned): the
     measured height at each gauge within two rms of the fit where the model's runs cover the scene, and
     within the uncertainty quoted outside them; the user's first scene at least 95 % of linear at both
-    gauges and within 2 % of the prediction."""
+    gauges and within 2 % of the prediction, its bed sensor within 5 % of its own wave."""
     from wavegym.validation import heldout
 
     records = Path(__file__).resolve().parent.parent / "docs" / "validation" / "heldout"
@@ -183,6 +183,8 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
         if r["scene"] == "user_T1.5_h0.6":
             assert r["dp"] >= 0.015 and all(g["measured"] >= 0.95 for g in r["gauges"])
             assert all(abs(g["measured"] - g["predicted"]) <= 0.02 for g in r["gauges"])
+            # its bed sensor within 5 % of what its own gauge's wave implies (measured 0.969)
+            assert all(abs(sensor["ratio"] - 1.0) < 0.05 for sensor in r["sensors"]), r["sensors"]
     assert seen >= 8
 
 
