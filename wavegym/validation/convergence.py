@@ -291,6 +291,7 @@ def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: flo
     from ..sph.config import SPHConfig
     from ..sph.tank import SPHTank
     from ..scene import load_scene
+    from .sph_checks import near_bed_error_pct
 
     from ..scene import with_numerics
 
@@ -309,7 +310,7 @@ def hydrostatic_case(depth: float, dp: float, length: float = 2.0, duration: flo
     rho_g = cfg.rho0 * cfg.gravity
     p_bot = float(np.mean(v[late, 0]))
     p_mid = float(np.mean(v[late, 1]))
-    near_bed = 100 * (tank.solver.pressure(length / 2, dp) / (rho_g * (depth - dp)) - 1)
+    near_bed = near_bed_error_pct(tank, length / 2)
     return {"depth": depth, "dp": dp, "length": length, "duration": duration, "particles": tank.n_particles,
             "pressure_pa": p_bot, "hydrostatic_pa": rho_g * depth, "error_pct": 100 * (p_bot / (rho_g * depth) - 1),
             "mid_pressure_pa": p_mid, "mid_hydrostatic_pa": rho_g * depth / 2,

@@ -82,7 +82,7 @@ def still_water(diffusion: str = "fourtakas", length: float = 0.6, depth: float 
     late = t >= run_time - last - 1e-9
     for j, z in enumerate(zs):
         errors[z] = 100.0 * (float(np.mean(v[late, j])) / (rho_g * (depth - z)) - 1.0)
-    near_bed = 100.0 * (tank.solver.pressure(length / 2, dp) / (rho_g * (depth - dp)) - 1.0)
+    near_bed = near_bed_error_pct(tank, length / 2)
     return {
         "case": "still water", "diffusion": diffusion, "length": length, "depth": depth, "dp": dp,
         "particles": tank.n_particles, "fluid_particles": tank.n_fluid, "settle_time": cfg.settle_time,
@@ -160,6 +160,12 @@ def dam_break(n: int = 20, a: float = 0.1, t_star_end: float = 3.2, **numerics) 
         "T_record": T_rec, "Z_record": Z_rec, "max_density_variation": tank.max_density_variation,
         "warnings": list(tank.warnings), "steps": tank.steps, "wall_seconds": time.perf_counter() - wall0,
     }
+
+
+def near_bed_error_pct(tank: SPHTank, x: float) -> float:
+    """The field itself 1 dp above a flat bottom at x (no bed sensor's carry) against rho g (h - dp), in %."""
+    cfg = tank.config
+    return 100.0 * (tank.solver.pressure(x, cfg.dp) / (cfg.rho0 * cfg.gravity * (cfg.depth - cfg.dp)) - 1.0)
 
 
 # --- regular waves ------------------------------------------------------------------------
