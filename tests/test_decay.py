@@ -79,8 +79,9 @@ def test_bad_numerics_fail_before_any_particle():
     case = D.CASES["kobe_a50"]
     with pytest.raises(ValueError, match="'wall_model'"):
         D.sph_config(case, 0.04, D.layout(case, 4, 6), {"wall_model": "ghost"})
-    with pytest.raises(ValueError, match=r"^SPHConfig\.boundary: must be one of 'dbc', 'mdbc', got 'ghost'$"):
-        D.sph_config(case, 0.04, D.layout(case, 4, 6), {"boundary": "ghost"})
+    with pytest.raises(ValueError,
+                       match=r"^SPHConfig\.diffusion: must be one of 'molteni', 'fourtakas', 'none', got 'ghost'$"):
+        D.sph_config(case, 0.04, D.layout(case, 4, 6), {"diffusion": "ghost"})
     with pytest.raises(ValueError, match="alpha"):
         D.sph_config(case, 0.04, D.layout(case, 4, 6), {"alpha": -1.0})
     with pytest.raises(ValueError, match="--case"):
@@ -93,8 +94,8 @@ def test_cli_refuses_bad_input_before_any_run(tmp_path, capsys):
     out = tmp_path / "decay"
     assert main(["validate", "decay", "--numerics", "wall_model=ghost", "--out", str(out)]) == 2
     assert "'wall_model'" in capsys.readouterr().err
-    assert main(["validate", "decay", "--numerics", "boundary=ghost", "--out", str(out)]) == 2
-    assert "SPHConfig.boundary" in capsys.readouterr().err
+    assert main(["validate", "decay", "--numerics", "diffusion=ghost", "--out", str(out)]) == 2
+    assert "SPHConfig.diffusion" in capsys.readouterr().err
     assert main(["validate", "decay", "--case", "nope", "--out", str(out)]) == 2
     assert main(["validate", "decay", "--numerics", "alpha=-1", "--out", str(out)]) == 2
     assert "alpha" in capsys.readouterr().err

@@ -39,9 +39,9 @@ import pytest
 #: every step sorts, so each run passes every kernel of a step this many times; the
 #: simulator runs Python per thread (about 2 s a step on a 2-core machine): the long run is marked slow
 SYMPLECTIC_STEPS = 20
-#: the run with mDBC (free slip), Fickian shifting and the velocity filter; the filter's rate
-#: makes it run every few steps (FILTER_EPS / rate, about 4 steps here)
-MDBC_STEPS = 12
+#: the run with the velocity filter; its rate makes it run every few steps (FILTER_EPS / rate,
+#: about 4 steps here)
+FILTER_STEPS = 12
 LONG_STEPS = 400
 
 POS_TOL = 1e-9  # m
@@ -57,11 +57,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # ------------------------------------------------------------------------------
-# the subprocess (python tests/test_gpu_parity.py OUT.npz N_SYMPLECTIC N_MDBC)
+# the subprocess (python tests/test_gpu_parity.py OUT.npz N_SYMPLECTIC N_FILTER)
 # ------------------------------------------------------------------------------
 #: the numerics of each run's tank
-NUMERICS = {"sym": {}, "mdb": dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian",
-                                           velocity_filter=200.0)}
+NUMERICS = {"sym": {}, "flt": dict(velocity_filter=200.0)}
 
 
 def _config(**numerics):
@@ -109,8 +108,8 @@ def _run_pair(n_steps, out, tag):
     cpu.settle()
     gpu.settle()
     start = cpu._snapshot()
-    if tag in ("sym", "mdb"):
-        # one force evaluation (under mDBC with the boundary densities from the ghosts first) on a jittered state with velocities and density noise
+    if tag == "sym":
+        # one force evaluation on a jittered state with velocities and density noise
         rng = np.random.default_rng(7)
         s = {k: v.copy() for k, v in start.items()}
         fluid = s["kind"] == 0
@@ -160,9 +159,6 @@ def _run_pair(n_steps, out, tag):
         out[f"{tag}_maxdens_{side}"] = np.array(tank.max_density_variation)
         for k in ("id", "x", "z", "u", "w", "rho"):
             out[f"{tag}_p_{k}_{side}"] = p[k]
-        if cfg.shifting != "none":  # the last step's shifts, in the last sort's order
-            out[f"{tag}_shift_{side}"] = np.hypot(tank.solver._to_host(tank.solver.shift_dx),
-                                                  tank.solver._to_host(tank.solver.shift_dz))
         c0, w0 = time.process_time(), time.perf_counter()
     out[f"{tag}_start_x"] = start["x"][np.argsort(start["pid"])]
     out[f"{tag}_start_z"] = start["z"][np.argsort(start["pid"])]
@@ -210,13 +206,13 @@ def _scan_check(out):
 
 def _subprocess_main(argv):
     sys.setswitchinterval(1e-3)  # the simulator's thread polling is cheaper with short switches
-    path, n_sym, n_mdbc = argv[0], int(argv[1]), int(argv[2])
+    path, n_sym, n_filter = argv[0], int(argv[1]), int(argv[2])
     out = {}
     c0, w0 = time.process_time(), time.perf_counter()
     _scan_check(out)
     _run_pair(n_sym, out, "sym")
-    if n_mdbc > 0:
-        _run_pair(n_mdbc, out, "mdb")
+    if n_filter > 0:
+        _run_pair(n_filter, out, "flt")
     out["total_cpu_seconds"] = np.array(time.process_time() - c0)
     out["total_wall_seconds"] = np.array(time.perf_counter() - w0)
     np.savez(path, **out)
@@ -229,7 +225,7 @@ def _kernel_signatures():
     from numba import typeof
     from numba import types as T
 
-    from wavegym.sph.state import Boundary, Constants, Grid, Particles, Rates, Shifting, Start, Step, VelocityFilter
+    from wavegym.sph.state import Constants, Grid, Particles, Rates, Start, Step, VelocityFilter
 
     def a(dtype):
         return np.zeros(1, dtype)
@@ -242,8 +238,6 @@ def _kernel_signatures():
     G = typeof(Grid(a(np.int32), 0.0, 0.0, 1.0, 1, 1, 2))
     C = typeof(Constants(1.0, 1.0, 1.0, 1000.0, 20.0, 1.0, 7.0, 0.01, 0.1, 2, 9.81))
     S = typeof(Step(*(0.0 for _ in range(6))))
-    B = typeof(Boundary(a(np.float64), a(np.float64), 1, 0, 0.0))
-    Sh = typeof(Shifting(a(np.float64), a(np.float64), 2.0, 1e-4, 1.5))
     Vf = typeof(VelocityFilter(*(a(np.float64) for _ in range(6)), 10.0, 1e-3))
     return {
         "_fill_i32": (I4, i8),
@@ -264,9 +258,6 @@ def _kernel_signatures():
         "_fluid_fraction_column": (f8, f8, P, G, C, F8),
         "_pressure_at": (f8, f8, P, G, C, F8),
         "_leaked_count": (P, f8, f8, F8),
-        "_boundary_densities": (P, I8, G, C, B),
-        "_shift_of": (P, G, C, Sh),
-        "_shift_apply": (P, Sh),
         "_filter_fit": (P, G, C, Vf),
         "_filter_apply": (P, G, C, Vf),
     }
@@ -302,14 +293,14 @@ def _ptx_main(path):
     Path(path).write_text(json.dumps(res))
 
 
-def _run_subprocess(tmp_path_factory, n_sym, n_mdbc=0):
+def _run_subprocess(tmp_path_factory, n_sym, n_filter=0):
     path = tmp_path_factory.mktemp("cudasim") / "parity.npz"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if os.environ.get("WAVEGYM_PARITY_DEVICE") == "gpu":  # benchmarks/gpu_bench.sh: the real device
         env.pop("NUMBA_ENABLE_CUDASIM", None)
     else:
         env["NUMBA_ENABLE_CUDASIM"] = "1"
-    r = subprocess.run([sys.executable, __file__, str(path), str(n_sym), str(n_mdbc)], env=env,
+    r = subprocess.run([sys.executable, __file__, str(path), str(n_sym), str(n_filter)], env=env,
                        cwd=str(ROOT),
                        capture_output=True, text=True, timeout=1200)
     assert r.returncode == 0, f"CUDA-simulator subprocess failed:\n{r.stdout[-3000:]}\n{r.stderr[-6000:]}"
@@ -319,7 +310,7 @@ def _run_subprocess(tmp_path_factory, n_sym, n_mdbc=0):
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    return _run_subprocess(tmp_path_factory, SYMPLECTIC_STEPS, MDBC_STEPS)
+    return _run_subprocess(tmp_path_factory, SYMPLECTIC_STEPS, FILTER_STEPS)
 
 
 # ------------------------------------------------------------------------------
@@ -351,10 +342,9 @@ def test_device_scan_is_the_prefix_sum(sim):
     assert np.array_equal(sim["scan_cursor"], expect[:-1])
 
 
-@pytest.mark.parametrize("tag", ["sym", "mdb"])
-def test_one_force_evaluation_agrees(sim, tag):
+def test_one_force_evaluation_agrees(sim):
     for name in ("ax", "az", "drho", "visc", "p_rho", "csound"):
-        a, b = sim[f"{tag}_rate_{name}_cpu"], sim[f"{tag}_rate_{name}_gpu"].astype(np.float64)
+        a, b = sim[f"sym_rate_{name}_cpu"], sim[f"sym_rate_{name}_gpu"].astype(np.float64)
         scale = np.abs(a).max()
         assert scale > 0, name  # a jittered, moving state: every term is exercised
         err = np.abs(a - b).max() / scale
@@ -399,17 +389,8 @@ def test_symplectic_run_agrees(sim):
     _check_run(sim, "sym", SYMPLECTIC_STEPS)
 
 
-def test_mdbc_and_shifting_run_agrees(sim):
-    # mDBC sets the walls' densities from their ghosts: on the same jittered state (same sort) the
-    # pressures differ from DBC's by far more than the tolerance
-    p_dbc, p_mdbc = sim["sym_rate_p_rho_cpu"], sim["mdb_rate_p_rho_cpu"]
-    assert np.array_equal(sim["sym_sort1_pid_cpu"], sim["mdb_sort1_pid_cpu"])
-    assert np.abs(p_mdbc - p_dbc).max() > 100 * RATE_RTOL * np.abs(p_dbc).max()
-    _check_run(sim, "mdb", MDBC_STEPS)
-    # the shifts of the last step: the same on both backends, and not nothing
-    sc, sg = sim["mdb_shift_cpu"], sim["mdb_shift_gpu"]
-    assert sc.max() > 1e-8  # m
-    assert np.abs(sc - sg).max() <= POS_TOL
+def test_velocity_filter_run_agrees(sim):
+    _check_run(sim, "flt", FILTER_STEPS)
 
 
 @pytest.mark.parametrize("fault,text", [("nan", "NaN/inf in"), ("outside", "left the domain")])

@@ -73,7 +73,7 @@ def test_every_bound_is_enforced_alike_by_the_scene_and_sph_config(field):
 
 
 def test_the_choices_are_the_schemas():
-    for field in (numerics.BY_NAME["diffusion"], numerics.BY_NAME["boundary"]):
+    for field in (numerics.BY_NAME["diffusion"],):
         msg = _scene_error(f'{field.name} = "fancy"')
         assert f"[numerics].{field.name} must be one of {', '.join(map(repr, field.choices))}, got 'fancy'" in msg
         assert "must be one of" in _config_error(**{field.name: "fancy"})
@@ -91,3 +91,25 @@ def test_ten_particles_over_the_depth_is_one_rule():
     with pytest.raises(SceneError, match="coarser than depth/10 = 0.01 m"):
         plan(parse_scene(SCENE), dp=0.0105)
     assert "SPHConfig.dp: must be at most depth/10 = 0.01 m" in _config_error(dp=0.0105)
+
+
+@pytest.mark.parametrize("line, key", [('gradient_correction = "surface"', "gradient_correction"),
+                                       ('scheme = "verlet"', "scheme"), ('boundary = "mdbc"', "boundary"),
+                                       ('boundary_slip = "free-slip"', "boundary_slip"),
+                                       ('shifting = "fickian"', "shifting")])
+def test_a_scene_asking_for_a_removed_option_is_refused_in_one_line(tmp_path, line, key):
+    """The kernel gradient correction (docs/notes/kernel-gradient-correction.md), the Verlet scheme, mDBC
+    and Fickian shifting (docs/notes/boundary-and-shifting.md) were taken out: a scene that still names one
+    is refused before any tank is built, naming the file and the key."""
+    from pathlib import Path
+
+    from wavegym.scene import load_scene
+
+    tiny = (Path(__file__).resolve().parent.parent / "configs" / "tiny.toml").read_text()
+    assert tiny.rstrip().splitlines()[-1].startswith(("[numerics]", "settle", "coef", "dp", "lattice", "preset"))
+    path = tmp_path / "old.toml"
+    path.write_text(tiny.rstrip() + f"\n{line}\n")
+    with pytest.raises(SceneError) as e:
+        load_scene(str(path))
+    msg = str(e.value)
+    assert "\n" not in msg and "old.toml" in msg and key in msg, msg

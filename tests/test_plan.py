@@ -217,7 +217,6 @@ def test_a_steps_cost_follows_its_pairs_and_the_velocity_filter():
     assert planmod.step_cost_factor(cfg, n, "cuda") == pytest.approx(1.125 * 1.10)
     assert planmod.step_cost_factor(cfg, CPU_LIST_BELOW) == pytest.approx(1.125 * 1.10)
     assert planmod.step_cost_factor(dataclasses.replace(cfg, neighbour_skin=0.0), n) == pytest.approx(1.125 * 1.10)
-    assert planmod.step_cost_factor(dataclasses.replace(cfg, boundary="mdbc"), n) == pytest.approx(1.125 * 1.10)
     bare = dataclasses.replace(cfg, coefh=math.sqrt(2), velocity_filter=0.0)
     assert planmod.step_cost_factor(bare, n) == pytest.approx(1.0)
     assert p.est_seconds == pytest.approx(1.17 * n * p.est_steps / p.throughput)

@@ -54,8 +54,6 @@ def _python_loop(tank):
 
 @pytest.mark.parametrize("numerics", [
     {},
-    # the optional stages: mDBC's ghosts given the piston's velocity at each evaluation, shifting after each step
-    dict(boundary="mdbc", boundary_slip="free-slip", shifting="fickian"),
     # the velocity filter every few steps, after a sort
     dict(velocity_filter=60.0)])
 def test_compiled_loop_is_the_python_loop_and_the_step_by_step_loop(numerics):

@@ -17,9 +17,6 @@ from dataclasses import dataclass
 from typing import Any, Optional
 
 DIFFUSION_VARIANTS = ("molteni", "fourtakas", "none")
-BOUNDARIES = ("dbc", "mdbc")
-BOUNDARY_SLIPS = ("no-slip", "free-slip")
-SHIFTINGS = ("none", "fickian")
 
 #: the fewest particles over the still-water depth the SPH tank accepts
 MIN_DEPTH_PER_DP = 10.0
@@ -139,21 +136,6 @@ FIELDS: tuple[Field, ...] = (
     # 1e-6 m^2/s costs a T = 1.15 s, h = 0.4 m wave 0.04 %, alpha = 0.01's nu = alpha h c0 / 8 ~ 9 %
     Field("laminar_nu", 0.0, "laminar kinematic viscosity (m^2/s) of the momentum equation (Lo & Shao), "
           "beside or instead of alpha; 0 switches it off", ge=0),
-    # mDBC (English et al. 2022): each boundary particle takes the density of a ghost node mirrored
-    # into the fluid, from the fluid's first-order corrected interpolation, which closes DBC's gap
-    # between the wall and the fluid (docs/notes/boundary-and-shifting.md has what it does to a wave)
-    Field("boundary", "dbc", "boundary condition of the walls, bed and piston: 'dbc' (dynamic: boundary "
-          "densities from continuity) or 'mdbc' (densities from ghost nodes mirrored into the fluid)",
-          choices=BOUNDARIES),
-    Field("boundary_slip", "no-slip", "what the fluid feels of the walls' velocity under mDBC: 'no-slip' "
-          "(the wall's own) or 'free-slip' (the ghost's velocity mirrored: no shear at the wall)",
-          choices=BOUNDARY_SLIPS),
-    # Fickian shifting (Lind et al. 2012, Skillen et al. 2013's coefficient) keeps the packing even
-    Field("shifting", "none", "particle shifting after each step: 'none' or 'fickian' (dr = -A h |u| dt grad C, "
-          "only its part along the free surface near it)", choices=SHIFTINGS),
-    Field("shifting_coef", 2.0, "the Fickian shifting's A", gt=0, le=10.0),
-    Field("shifting_surface", 1.5, "the Fickian shifting moves a particle only along the free surface where the "
-          "divergence of position (2 in a full support) is below this", gt=0, le=2.0),
     # a viscosity damps a mode at nu k^2, so what takes the particle-scale motion down takes the wave's
     # (kh)^2 of it; the filter's R(R(v)) goes as (kh)^4 (docs/notes/velocity-filter.md)
     Field("velocity_filter", 0.0, "rate (1/s) at which a fourth-order velocity filter takes out the finest "

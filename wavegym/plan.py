@@ -935,7 +935,7 @@ def step_cost_factor(cfg: SPHConfig, particles: int, backend: str = "cpu") -> fl
     if cfg.velocity_filter <= 0:
         filt = 0.0
     else:
-        listed = (backend == "cpu" and cfg.neighbour_list_allowed and cfg.neighbour_skin > 0
+        listed = (backend == "cpu" and cfg.neighbour_skin > 0
                   and particles < CPU_LIST_BELOW)
         filt = VELOCITY_FILTER_STEP_COST["listed" if listed else "cells"]
     return (cfg.coefh / BENCH_COEFH) ** 2 * (1.0 + filt)

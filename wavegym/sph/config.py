@@ -70,8 +70,7 @@ class SPHConfig:
     piston_travel: float = 0.25
     #: the CPU's pair loop lists each particle's neighbours out to (2 + neighbour_skin) h and keeps the
     #: list (and the sort) while no particle can have moved neighbour_skin h / 2: the same pairs, fewer
-    #: searches.  0: no list.  Not used with mDBC or shifting (their own searches need a sort each step),
-    #: nor in tanks of CPU_LIST_BELOW particles or more
+    #: searches.  0: no list.  Not used in tanks of CPU_LIST_BELOW particles or more
     neighbour_skin: float = 0.1
     #: a coupled window's generation zone [0, relaxation_length] behind the piston (0: none): fluid
     #: velocities relaxed toward targets the tank's ``relaxation_source`` gives, at up to
@@ -80,11 +79,6 @@ class SPHConfig:
     relaxation_rate: float = 0.0
     relaxation_refresh: float = 0.005
     laminar_nu: float = default("laminar_nu")
-    boundary: str = default("boundary")
-    boundary_slip: str = default("boundary_slip")
-    shifting: str = default("shifting")
-    shifting_coef: float = default("shifting_coef")
-    shifting_surface: float = default("shifting_surface")
     velocity_filter: float = default("velocity_filter")
     settle_coefh: float = default("settle_coefh")
 
@@ -122,8 +116,6 @@ class SPHConfig:
                  f"than cfl h / c0 = {self.cfl * self.h / self.c0:.3g} s; the solver's limits do not include it")
         need(self.settle_coefh == 0 or 0.5 <= self.settle_coefh <= self.coefh, "settle_coefh",
              f"must be 0 (the run's coefh) or in [0.5, coefh = {self.coefh:g}] (the neighbour grid is the run's)")
-        need(self.boundary_slip == "no-slip" or self.boundary == "mdbc", "boundary_slip",
-             "free-slip needs boundary = 'mdbc' (the dynamic boundary has no ghost velocity to mirror)")
         if self.fluid_length is not None:
             need(10 * self.dp <= self.fluid_length <= self.length, "fluid_length", "must be in [10 dp, length]")
         if self.wall_height is not None:
@@ -148,12 +140,6 @@ class SPHConfig:
                 raise ValueError(f"SPHConfig.probes: pressure probe {p.name!r} z = {p.z} m outside [0, {self.top:g}]")
 
     # --- derived quantities --------------------------------------------------
-    @property
-    def neighbour_list_allowed(self) -> bool:
-        """Whether the CPU's pair loop may keep a neighbour list: not with mDBC or shifting, whose own
-        searches need a sort every step."""
-        return self.boundary != "mdbc" and self.shifting == "none"
-
     @property
     def h(self) -> float:
         """Smoothing length, 2-D convention of the paper's solver: coefh*sqrt(2)*dp."""

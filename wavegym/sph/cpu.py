@@ -9,7 +9,7 @@ the work it shares out (the threads sleep between regions and waking them takes
 ~50-200 us): below :data:`TEAM_BELOW` particles a run of steps is one parallel
 region, a team (:mod:`~wavegym.sph.team`) whose first thread runs the loop and
 shares its passes out as rounds of tasks (:func:`run_steps_team`); without a team
-(one thread, mDBC, shifting) the streaming passes
+(one thread) the streaming passes
 run on the calling thread below :data:`SERIAL_BELOW` particles, and a force
 evaluation is one parallel region.
 
@@ -34,7 +34,7 @@ from ..interrupts import signals_held
 from . import stages, stepping, team
 from .config import CPU_LIST_BELOW
 from .solver import FLOAT_STATE, Kernels, Solver
-from .state import Boundary, Rates, Relaxation, Shifting, Step, VelocityFilter
+from .state import Rates, Relaxation, Step, VelocityFilter
 from .stepping import DENSITY, DT_COLLAPSE, NEIGHBOURS_FULL, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult
 
 # The stages shared line for line with the CUDA twin.  The scalar physics is
@@ -52,8 +52,6 @@ _stage = dict(inline="never", error_model="numpy")
 
 pairs_listed_over, rates_listed_over = stages.build_listed(nb.njit(inline="always"), nb.njit(**_stage),
                                                          nb.njit(fastmath=True, **_stage))
-boundary_densities_over = stages.build_boundary(nb.njit(inline="always"), nb.njit(**_stage))
-shift_of_over, shift_apply_over = stages.build_shifting(nb.njit(inline="always"), nb.njit(**_stage))
 filter_fit_over, filter_apply_over = stages.build_velocity_filter(nb.njit(inline="always"), nb.njit(**_stage))
 (filter_fit_listed_over, filter_fit_finish_over, filter_apply_listed_over,
  filter_apply_finish_over) = stages.build_velocity_filter_listed(nb.njit(inline="always"), nb.njit(**_stage))
@@ -202,14 +200,6 @@ def _add_odd(lo, hi, R, R2):
         R.visc_max[i] = max(R.visc_max[i], R2.visc_max[i])
 
 
-@pjit
-def boundary_densities(P, pid, G, C, B):
-    """mDBC: the boundary particles' densities from their ghost nodes (stages.build_boundary)."""
-    n = P.x.shape[0]
-    for c in prange(n_chunks(n)):
-        boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
-
-
 class Neighbours(NamedTuple):
     """The pair-once loop's neighbour list, kept over steps (``skin`` > 0): every pair of the
     sort closer than 2h + skin, rebuilt (with a sort) at the start of a step in which some
@@ -294,21 +284,17 @@ def _pair_block(lo, hi, P, G, C, R, cell, N, listed):
 
 
 @pjit
-def interact(P, G, C, R, R2, cell, blocks, nb, pid, B, N):
+def interact(P, G, C, R, R2, cell, blocks, nb, N):
     """One force evaluation, each pair once (stages.rates_symmetric).  Two blocks of
     columns next to each other write to the same particles (a block writes to the
     ``reach`` columns right of it).  Below SERIAL_BELOW particles it is one parallel
     region: the even blocks add to R, the odd ones to R2, added to R after; each
     region wakes the sleeping threads (~50-80 us), which at the env's 2-20 k particles
     costs as much as the pairs of a block.  Above it the even blocks run in parallel,
-    then the odd ones, all adding to R (no second set to clear and add).  Under mDBC
-    the boundary densities come from their ghosts first (a gather, in parallel).  The
+    then the odd ones, all adding to R (no second set to clear and add).  The
     pairs come from the neighbour list N where it is valid, else from the cells."""
     n = P.x.shape[0]
     listed = N.on and N.listed[0] == 1
-    if B.on:
-        for c in prange(n_chunks(n)):
-            boundary_densities_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, pid, G, C, B)
     ncz = G.ncz
     if n < SERIAL_BELOW:
         equation_of_state_over(0, n, 1, P, C)
@@ -430,10 +416,6 @@ class CpuArrays(NamedTuple):
     #: nblocks[0]: how many blocks of columns the last sort made
     nblocks: object
     limits: object
-    #: mDBC's ghosts (its piston_u is set per force evaluation)
-    B: object
-    #: shifting's scratch and coefficient (its dt is set per step)
-    Sh: object
     #: the velocity filter's scratch, clock and rate (its eps is set each time it runs)
     Vf: object
     #: the neighbour list (N.on = 0: none)
@@ -516,24 +498,18 @@ def reorder(x, z, u, w, rho, kind, pid, cid, perm, x0, z0, u0, w0, r0, iscratch,
 
 
 @jit
-def ghosts(W, piston_u):
-    """mDBC's ghosts with the piston's velocity at the force evaluation's time."""
-    return Boundary(W.B.gdx, W.B.gdz, W.B.on, W.B.slip, piston_u)
-
-
-@jit
-def force(W, piston_u, Q, after):
+def force(W, Q, after):
     """One force evaluation: :func:`interact`, or with a team (Q not empty) its small-tank path (one set
     of blocks, the odd ones into R2) as three rounds: the chunks' equation of state and cleared sums,
     the blocks, the chunks' sums added (``after``: AFTER_PAIRS, or AFTER_PAIRS_LIMITS to find each
-    chunk's limits too, as step_limits does).  A team is not used with mDBC (CpuSolver._team_members)."""
+    chunk's limits too, as step_limits does)."""
     if Q.shape[0]:
         chunks = n_chunks(W.P.x.shape[0])
         drive_round(W, Q, team.open_round(Q, BEFORE_PAIRS, chunks), chunks)
         drive_round(W, Q, team.open_round(Q, PAIR_BLOCKS, W.nblocks[0]), W.nblocks[0])
         drive_round(W, Q, team.open_round(Q, after, chunks), chunks)
     else:
-        interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.pid, ghosts(W, piston_u), W.N)
+        interact(W.P, W.G, W.C, W.R, W.R2, W.cell, W.blocks, W.nblocks[0], W.N)
 
 
 @jit
@@ -544,10 +520,10 @@ def unliteral(x, Q):
 
 
 @jit
-def evaluate(W, piston_u, Q):
+def evaluate(W, Q):
     """One force evaluation; returns the step's limits (NaN count, max |a|^2, max mu, max |rho/rho0 - 1|)."""
     lim = W.limits
-    force(W, piston_u, Q, unliteral(AFTER_PAIRS_LIMITS, Q))
+    force(W, Q, unliteral(AFTER_PAIRS_LIMITS, Q))
     if Q.shape[0] == 0:
         step_limits(W.P, W.R, W.C, lim)
     bad = 0.0
@@ -560,30 +536,6 @@ def evaluate(W, piston_u, Q):
         dmax = max(dmax, lim[c, 2])
         bad += lim[c, 3]
     return bad, amax2, vmax, dmax
-
-
-@pjit
-def shift_of(P, G, C, S):
-    """Fickian shifting's first pass: every fluid particle's shift from the positions at the end of the
-    step (stages.build_shifting)."""
-    n = P.x.shape[0]
-    for c in prange(n_chunks(n)):
-        shift_of_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, G, C, S)
-
-
-@pjit
-def shift_apply(P, S):
-    """Fickian shifting's second pass: every shift applied."""
-    n = P.x.shape[0]
-    for c in prange(n_chunks(n)):
-        shift_apply_over(c * CHUNK, min(n, (c + 1) * CHUNK), 1, P, S)
-
-
-@jit
-def shift(P, G, C, S):
-    """Fickian shifting: all shifts known before any is applied."""
-    shift_of(P, G, C, S)
-    shift_apply(P, S)
 
 
 @pjit
@@ -661,15 +613,6 @@ def filter_velocities(W, Q):
 
 
 @jit
-def after_step(W, L, dt):
-    """The optional per-particle stages that run at the end of every step: shifting (the grid is the
-    step's sort: particles moved less than a cell since); the velocity filter's clock."""
-    W.Vf.elapsed[0] += dt
-    if W.Sh.coef > 0.0:
-        shift(W.P, W.G, W.C, Shifting(W.Sh.dx, W.Sh.dz, W.Sh.coef, dt, W.Sh.surface))
-
-
-@jit
 def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
     """Solver.advance's loop, compiled (the same rules from stepping.py, the same passes).  Q: the
     control array of the team this thread drives (:func:`run_steps_team`), or NO_TEAM."""
@@ -696,8 +639,7 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
                 return RunResult(OUTSIDE, float(outside), t, steps, piston_x, dt_last, dmax_seen, evals, done)
         if due:
             filter_velocities(W, Q)
-        u_now = piston_at(T, t)[1] if L.moving else 0.0
-        bad, amax2, vmax, dmax = evaluate(W, u_now, Q)
+        bad, amax2, vmax, dmax = evaluate(W, Q)
         evals += 1
         if bad > 0:
             return RunResult(NOT_FINITE, bad, t, steps, piston_x, dt_last, dmax_seen, evals, done)
@@ -722,15 +664,14 @@ def run_steps(W, L, T, t, t_target, steps, piston_x, max_steps, Q):
             drive_round(W, Q, open_stage(Q, PREDICT, half, chunks), chunks)
         else:
             predictor(W.P, W.R, W.S0, W.C, half)
-        force(W, uh, Q, unliteral(AFTER_PAIRS, Q))  # limits not needed
+        force(W, Q, unliteral(AFTER_PAIRS, Q))  # limits not needed
         evals += 1
         whole = Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta)
         if Q.shape[0]:
             drive_round(W, Q, open_stage(Q, CORRECT, whole, chunks), chunks)
         else:
             corrector(W.P, W.R, W.S0, W.C, whole)
-        # optional per-particle stages run here, once per step, after the integrator
-        after_step(W, L, dt)
+        W.Vf.elapsed[0] += dt  # the velocity filter's clock
         piston_x = x1
         t = t + dt
         steps += 1
@@ -909,14 +850,14 @@ def team_member(driver, W, L, T, t, t_target, steps, piston_x, max_steps, Q, out
 
 
 @pjit
-def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks, nblocks, limits, B,
-                   Sh, Vf, N, Zu, Zw, Fs, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
+def run_steps_team(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks, nblocks, limits,
+                   Vf, N, Zu, Zw, Fs, L, T, t, t_target, steps, piston_x, max_steps, Q, out, members):
     """run_steps with a team of ``members`` threads in one parallel region: the first drives, the others
     serve its rounds.  The result goes to out (RunResult's fields in order).  CpuArrays comes in field by
     field: a parallel region cannot take a named tuple of named tuples."""
     for r in prange(members):
         team_member(r == 0, CpuArrays(P, R, R2, S0, G, C, pid, cid, cell, perm, cursor, iscratch, kscratch, blocks,
-                                      nblocks, limits, B, Sh, Vf, N, Zu, Zw, Fs), L, T, t, t_target,
+                                      nblocks, limits, Vf, N, Zu, Zw, Fs), L, T, t, t_target,
                     steps, piston_x, max_steps, Q, out)
 
 
@@ -935,10 +876,10 @@ def _stale_with_imports(*kernels) -> None:
 
 _stale_with_imports(moved_most, build_neighbours, _pair_block, cell_ids,
                     counting_sort, gather, n_chunks, equation_of_state, interact_gather, column_blocks,
-                    boundary_densities, ghosts, shift, velocity_filter, filter_fit, filter_apply, filter_velocities,
+                    velocity_filter, filter_fit, filter_apply, filter_velocities,
                     filter_listed,
                     interact, _clear_odd, _add_odd, predictor, corrector, sort_all,
-                    reorder, _gather_sorted, _copy_back, evaluate, after_step, run_steps,
+                    reorder, _gather_sorted, _copy_back, evaluate, run_steps,
                     fluid_fraction_column, pressure_at, step_limits, _limits_of_chunk, leaked_count, relax,
                     _list_starts, _list_built, build_neighbours_team, force, team_task,
                     _put_step, _step_of, open_stage, unliteral, take_tasks, drive_round, team_serve, team_member,
@@ -968,8 +909,7 @@ class CpuSolver(Solver):
     name = "cpu"
     # (the table's pair loop is the gather; interact() below runs the pair-once loop)
     kernels = Kernels(equation_of_state, interact_gather, predictor, corrector,
-                      fluid_fraction_column, pressure_at, relax, boundary_densities, shift_of, shift_apply,
-                      filter_fit, filter_apply)
+                      fluid_fraction_column, pressure_at, relax, filter_fit, filter_apply)
 
     def _allocate(self, n: int, ncell: int) -> None:
         self.cid = np.empty(n, np.int64)
@@ -1039,16 +979,15 @@ class CpuSolver(Solver):
         if self._filter_sums.S.shape[0] != rows:
             self._filter_sums = FilterSums(*(np.zeros((rows, stages.FILTER_SUMS)) for _ in range(2)))
 
-    def interact(self, piston_u: float = 0.0) -> None:
-        """One force evaluation from Python (mDBC's ghosts with the piston moving at ``piston_u``)."""
+    def interact(self) -> None:
+        """One force evaluation from Python."""
         interact(self.state(), self.grid(), self.constants, self.rates(), self._odd, self.cell, self._blocks,
-                 self._nblocks[0], self.pid, self.boundary(piston_u), self._neighbours)
+                 self._nblocks[0], self._neighbours)
 
     def arrays(self) -> CpuArrays:
         return CpuArrays(self.state(), self.rates(), self._odd, self.start(), self.grid(), self.constants, self.pid,
                          self.cid, self.cell, self.perm, self._cursor, self._iscratch, self._kscratch,
-                         self._blocks, self._nblocks, self._limits, self.boundary(), self.shifting(),
-                         self.velocity_filter(), self._neighbours, *self._targets(), self._filter_sums)
+                         self._blocks, self._nblocks, self._limits, self.velocity_filter(), self._neighbours, *self._targets(), self._filter_sums)
 
     def advance(self, L, T, t, t_target, steps, piston_x, max_steps) -> RunResult:
         done = evals = 0
@@ -1083,11 +1022,9 @@ class CpuSolver(Solver):
 
     def _team_members(self, W) -> int:
         """The threads of a team for this run (team.py): Numba's thread count, or 1 (no team) below 2
-        threads, from TEAM_BELOW particles up (where the parallel regions pay), with mDBC or shifting
-        (whose passes are parallel regions of their own), and on a
-        threading layer that may run a region's iterations one after another (TBB: the members would then
+        threads, from TEAM_BELOW particles up (where the parallel regions pay), and on a threading layer that may run a region's iterations one after another (TBB: the members would then
         run after the driver, which does every task itself, and only cost their idle wait)."""
-        if self.n >= TEAM_BELOW or W.B.on or W.Sh.coef > 0.0:
+        if self.n >= TEAM_BELOW:
             return 1
         members = nb.get_num_threads()
         if members < 2:

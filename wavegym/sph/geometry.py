@@ -84,38 +84,3 @@ def build_particles(cfg: SPHConfig, piston_travel: float):
     kind = np.concatenate([np.full(fx.shape, FLUID, np.int8)] + bk)
     return x, z, kind
 
-
-def ghost_offsets(x, z, kind, cfg: SPHConfig):
-    """mDBC's ghost node of every particle of :func:`build_particles` (piston at rest), as its offset
-    (gdx, gdz) from the particle: the particle mirrored across the nearest wall into the fluid,
-    through the corner point where it sits beyond two walls; (0, 0) for fluid.  Bed: across z = 0
-    (also under the piston's travel, where the ghost sees the fluid in front of the piston or none);
-    far wall: across x = length, its bed corner through (length, 0); piston: across its face (the
-    offset moves with it); obstacle: across the nearest face, within dp of two faces through the
-    corner."""
-    x = np.asarray(x, float)
-    z = np.asarray(z, float)
-    gdx = np.zeros(x.shape)
-    gdz = np.zeros(x.shape)
-    L = cfg.length
-    wall = kind != FLUID
-    piston = kind == PISTON
-    gdx[piston] = -2.0 * x[piston]
-    bed = wall & ~piston & (z < 0.0)
-    far = wall & ~piston & (x > L)
-    gdz[bed] = -2.0 * z[bed]
-    gdx[far] = 2.0 * (L - x[far])
-    ob = cfg.obstacle
-    if ob is not None:
-        box = wall & ~piston & ~bed & ~far
-        dl, dr, dt = x[box] - ob.x0, ob.x1 - x[box], ob.height - z[box]
-        left = dl <= dr
-        side = np.where(left, dl, dr)
-        cside = np.where(left, ob.x0, ob.x1)
-        corner = (side < cfg.dp) & (dt < cfg.dp)
-        top = ~corner & (dt <= side)
-        ox = np.where(top, 0.0, 2.0 * (cside - x[box]))
-        oz = np.where(top | corner, 2.0 * dt, 0.0)
-        gdx[box] = ox
-        gdz[box] = oz
-    return gdx, gdz

@@ -59,8 +59,6 @@ _dev = cuda.jit(device=True)
  fluid_fraction_over, pressure_at_point,
  leaked_over, relax_over) = stages.build(_dev)
 
-boundary_densities_over = stages.build_boundary(_dev)
-shift_of_over, shift_apply_over = stages.build_shifting(_dev)
 filter_fit_over, filter_apply_over = stages.build_velocity_filter(_dev)
 
 # flags (float64 device array): 0 max |a|^2 of fluid, 1 max viscous rate mu,
@@ -251,22 +249,6 @@ def _relax(P, pid, Z):
 
 
 @cuda.jit
-def _boundary_densities(P, pid, G, C, B):
-    """mDBC: each boundary particle's density from its ghost (reads fluid particles, writes boundary ones)."""
-    boundary_densities_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, pid, G, C, B)
-
-
-@cuda.jit
-def _shift_of(P, G, C, S):
-    shift_of_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, G, C, S)
-
-
-@cuda.jit
-def _shift_apply(P, S):
-    shift_apply_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, S)
-
-
-@cuda.jit
 def _filter_fit(P, G, C, F):
     filter_fit_over(cuda.grid(1), P.x.shape[0], cuda.gridsize(1), P, G, C, F)
 
@@ -331,8 +313,7 @@ def _leaked_count(P, piston_x, length, flags):
 
 
 #: threads per block of the kernels that do not take TPB (a pressure probe is one thread's work)
-_THREADS = {_interact: TPB_INTERACT, _boundary_densities: TPB_INTERACT, _shift_of: TPB_INTERACT,
-            _filter_fit: TPB_INTERACT, _filter_apply: TPB_INTERACT,
+_THREADS = {_interact: TPB_INTERACT, _filter_fit: TPB_INTERACT, _filter_apply: TPB_INTERACT,
             _fluid_fraction_column: TPB_COLUMN, _pressure_at: 1}
 
 
@@ -344,8 +325,7 @@ class CudaSolver(Solver):
 
     name = "cuda"
     kernels = Kernels(_equation_of_state, _interact, _predictor, _corrector,
-                      _fluid_fraction_column, _pressure_at, _relax, _boundary_densities, _shift_of, _shift_apply,
-                      _filter_fit, _filter_apply)
+                      _fluid_fraction_column, _pressure_at, _relax, _filter_fit, _filter_apply)
     rate_dtype = np.float32
 
     def _allocate(self, n: int, ncell: int) -> None:

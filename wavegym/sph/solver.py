@@ -14,8 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .state import (FLUID, Boundary, Constants, Shifting, Grid, Particles, Rates, Relaxation, Start, Step,
-                    VelocityFilter)
+from .state import FLUID, Constants, Grid, Particles, Rates, Relaxation, Start, Step, VelocityFilter
 from .stepping import (DENSITY, DT_COLLAPSE, NOT_FINITE, OK, OUTSIDE, PISTON_TRAVEL, RunResult, filter_due, filter_eps,
                        piston_at, time_step)
 
@@ -35,9 +34,6 @@ class Kernels(NamedTuple):
     fluid_fraction_column: object  # (xp, dz, P, G, C, frac), over the heights k dz
     pressure_at: object  # (xp, zp, P, G, C, out): out[0] = the pressure
     relax: object  # (P, pid, Z): the generation zone of a coupled window
-    boundary_densities: object  # (P, pid, G, C, B): mDBC's boundary densities from their ghosts
-    shift_of: object  # (P, G, C, S): each fluid particle's Fickian shift into S.dx, S.dz
-    shift_apply: object  # (P, S): every shift applied (after all are known)
     filter_fit: object  # (P, G, C, F): each fluid particle's velocity fit and residual into F
     filter_apply: object  # (P, G, C, F): every fluid velocity less F.eps R(R(v)) (after all residuals are known)
 
@@ -82,13 +78,6 @@ class Solver:
         self._out = self._place(np.zeros(1), f8)
         #: the generation zone's target velocities by particle id (allocated by allocate_targets)
         self.u_target = self.w_target = None
-        #: mDBC's ghost offsets by particle id (set_ghosts; DBC: none, the stage is not run)
-        self.ghost_dx = self.ghost_dz = self._place(np.zeros(1), f8)
-        self.boundary_on = self.boundary_slip = 0
-        #: shifting's scratch (set_shifting; none: the stage is not run)
-        self.shift_dx = self.shift_dz = self._place(np.zeros(1), f8)
-        self.shift_coef = 0.0
-        self.shift_surface = 2.0
         #: the velocity filter's scratch (set_velocity_filter; rate 0: the stage is not run)
         self.vf_c0 = self.vf_c1 = self.vf_c2 = self.vf_ru = self.vf_rw = self._place(np.zeros(1), f8)
         self.vf_elapsed = np.zeros(1)  # on the host: the loop's clock, not the particles'
@@ -105,27 +94,9 @@ class Solver:
     def start(self) -> Start:
         return Start(self.x0, self.z0, self.u0, self.w0, self.r0)
 
-    def boundary(self, piston_u: float = 0.0) -> Boundary:
-        return Boundary(self.ghost_dx, self.ghost_dz, self.boundary_on, self.boundary_slip, float(piston_u))
-
-    def set_ghosts(self, gdx: np.ndarray, gdz: np.ndarray, slip: bool) -> None:
-        """Switch mDBC on: the ghost offsets of every particle id (:func:`~wavegym.sph.geometry.ghost_offsets`)."""
-        self.ghost_dx, self.ghost_dz = (self._place(a, np.float64) for a in (gdx, gdz))
-        self.boundary_on = 1
-        self.boundary_slip = int(slip)
-
     def set_neighbour_skin(self, skin: float) -> None:
         """Let the pair loop keep its neighbours over steps out to 2h + skin (m).  A backend that
         searches the cells every step (the CUDA twin) ignores it: the pairs are the same."""
-
-    def shifting(self) -> Shifting:
-        return Shifting(self.shift_dx, self.shift_dz, float(self.shift_coef), 0.0, float(self.shift_surface))
-
-    def set_shifting(self, coef: float, surface: float) -> None:
-        """Switch Fickian shifting on with coefficient A = coef, along the surface below a divergence ``surface``."""
-        self.shift_dx, self.shift_dz = (self._place(np.zeros(self.n), np.float64) for _ in range(2))
-        self.shift_coef = float(coef)
-        self.shift_surface = float(surface)
 
     def velocity_filter(self) -> VelocityFilter:
         return VelocityFilter(self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw, self.vf_elapsed,
@@ -152,12 +123,9 @@ class Solver:
         return int(self.x.shape[0])
 
     # --- the passes --------------------------------------------------------------
-    def interact(self, piston_u: float = 0.0) -> None:
-        """One force evaluation: under mDBC the boundary densities from their ghosts (the piston's
-        moving at ``piston_u``), the equation of state, then every particle's rates."""
+    def interact(self) -> None:
+        """One force evaluation: the equation of state, then every particle's rates."""
         P, K, C = self.state(), self.kernels, self.constants
-        if self.boundary_on:
-            self._run(K.boundary_densities, self.n, P, self.pid, self.grid(), C, self.boundary(piston_u))
         self._run(K.equation_of_state, self.n, P, C)
         self._run(K.interact, self.n, P, self.grid(), C, self.rates())
 
@@ -196,16 +164,6 @@ class Solver:
         Z = Relaxation(self.u_target, self.w_target, float(x1), float(rate), float(dt))
         self._run(self.kernels.relax, self.n, self.state(), self.pid, Z)
 
-    def after_step(self, L, dt: float) -> None:
-        """The optional per-particle stages that run at the end of every step of ``dt``: Fickian shifting
-        (every shift from the positions the step left, then all applied; the grid is the step's sort); the
-        velocity filter's clock."""
-        self.vf_elapsed[0] += dt
-        if self.shift_coef > 0.0:
-            S = self.shifting()._replace(dt=float(dt))
-            self._run(self.kernels.shift_of, self.n, self.state(), self.grid(), self.constants, S)
-            self._run(self.kernels.shift_apply, self.n, self.state(), S)
-
     def advance(self, L, T, t: float, t_target: float, steps: int, piston_x: float, max_steps: int) -> RunResult:
         """Time steps from t until t_target or max_steps steps, whichever comes first.
 
@@ -228,7 +186,7 @@ class Solver:
                 return RunResult(OUTSIDE, outside, t, steps, piston_x, dt_last, dmax_seen, evals, done)
             if due:
                 self.filter_velocities()
-            self.interact(piston_at(T, t)[1] if L.moving else 0.0)
+            self.interact()
             evals += 1
             bad, amax2, vmax, dmax, outside = self.limits()
             if outside:
@@ -250,10 +208,10 @@ class Solver:
                 xh = x1 = piston_x
                 uh = u1 = 0.0
             self.predictor(Step(0.5 * dt, xh - piston_x, uh, L.damp_x0, L.damp_x1, L.beta))
-            self.interact(uh)
+            self.interact()
             evals += 1
             self.corrector(Step(dt, x1 - xh, u1, L.damp_x0, L.damp_x1, L.beta))
-            self.after_step(L, dt)
+            self.vf_elapsed[0] += dt  # the velocity filter's clock
             piston_x = x1
             t = t + dt
             steps += 1
@@ -290,8 +248,7 @@ class Solver:
     def memory_bytes(self) -> int:
         arrays = [getattr(self, k) for k in STATE_DTYPES] + [
             self.x0, self.z0, self.u0, self.w0, self.r0, self.p_rho, self.inv_rho, self.ax, self.az, self.drho,
-            self.visc, self.csound, self._frac, self._out, self.ghost_dx, self.ghost_dz, self.shift_dx,
-            self.shift_dz, self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru,
+            self.visc, self.csound, self._frac, self._out, self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru,
             self.vf_rw] + self._scratch() + (
             [] if self.u_target is None else [self.u_target, self.w_target])
         return int(sum(a.nbytes for a in arrays))

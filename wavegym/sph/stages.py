@@ -25,10 +25,6 @@ from numba import uint64
 from . import kernels as K
 from .state import FLUID, FOURTAKAS, NO_DIFFUSION, PISTON
 
-#: mDBC: below this Shepard sum at the ghost node there is too little fluid to interpolate
-#: (above the water, a splash near a wall): the boundary particle keeps its continuity density
-MDBC_SHEPARD_MIN = 0.1
-
 
 def neighbour_window(xi, zi, G):
     """The cells around (xi, zi) that hold its neighbours: columns cx_lo <= ccx < cx_hi and,
@@ -202,12 +198,6 @@ def _pair_loops(compile):
     return rates_symmetric, rates_listed
 
 
-#: mDBC: below this determinant (dimensionless, 1 in a full support) of the ghost's first-order
-#: system the Shepard value is taken instead
-MDBC_DET_MIN = 1e-3
-#: shifting: the divergence of position -sum V_b F r^2 is 2 in a full 2-D support; below
-#: SHIFT_ALONE the particle is nearly alone (a splash: not shifted)
-SHIFT_ALONE = 0.8
 #: velocity filter: below this det M / (M_00 M_11 M_22) of a particle's fit (about 1 in a full, even
 #: support) its neighbours nearly lie on a line or are too few: it is not filtered
 FILTER_DET_MIN = 0.05
@@ -615,184 +605,6 @@ def build_listed(compile, compile_stage=None, compile_pair=None):
     rates_listed = _pair_loops(compile)[1]
 
     return compile_stage(pairs_listed), compile_pair(rates_listed)
-
-
-def build_boundary(compile, compile_stage=None):
-    """The mDBC stage (``SPHConfig.boundary = "mdbc"``) compiled for a backend, as :func:`build` compiles
-    the others: ``boundary_densities(lo, hi, stride, P, pid, G, C, B)`` with B a
-    :class:`~wavegym.sph.state.Boundary`."""
-    compile_stage = compile_stage or compile
-    w_kernel = compile(K.wendland_w)
-    grad_factor = compile(K.wendland_grad_factor)
-    window = compile(neighbour_window)
-
-    def boundary_densities(lo, hi, stride, P, pid, G, C, B):
-        """Every boundary particle's density from its ghost node g (English et al. 2022, mDBC): the
-        fluid's first-order corrected interpolation at g,
-
-            [ sum V_j W     -sum V_j W r     ] [rho_g ]   [ sum m_j W   ]
-            [ sum V_j F r   -sum V_j F r r^T ] [grad  ] = [ sum m_j F r ],   r = x_g - x_j,
-
-        (the Taylor expansion rho_j = rho_g - grad.r tested with W and grad W = F r: exact for a
-        linear field), extrapolated to the particle, rho_b = rho_g + (x_b - x_g).grad, never below
-        rho0 (as DBC's clamp: a wall that pulls the fluid makes it stick); Shepard (sum m W / sum V W)
-        where the system is ill-posed.  With free slip the particle's velocity is the ghost's Shepard
-        velocity mirrored about the wall's: normal part reversed, tangential part kept.
-        Reads fluid particles only and writes boundary ones: no two iterations touch the same datum."""
-        x = P.x
-        z = P.z
-        rho = P.rho
-        kind = P.kind
-        ncz = G.ncz
-        mass = C.mass
-        h_inv = 1.0 / C.h
-        r_max2 = 4.0 * C.h * C.h
-        for i in range(lo, hi, stride):
-            if kind[i] == FLUID:
-                continue
-            j = pid[i]
-            gdx = B.gdx[j]
-            gdz = B.gdz[j]
-            uw = B.piston_u if kind[i] == PISTON else 0.0
-            if B.slip:
-                P.u[i] = uw
-                P.w[i] = 0.0
-            if gdx == 0.0 and gdz == 0.0:
-                continue
-            gx = x[i] + gdx
-            gz = z[i] + gdz
-            a00 = 0.0
-            a01 = 0.0
-            a02 = 0.0
-            a10 = 0.0
-            a20 = 0.0
-            a11 = 0.0
-            a12 = 0.0
-            a22 = 0.0
-            b0 = 0.0
-            b1 = 0.0
-            b2 = 0.0
-            su = 0.0
-            sw = 0.0
-            cx_lo, cx_hi, z_lo, z_hi = window(gx, gz, G)
-            for ccx in range(cx_lo, cx_hi):
-                base = ccx * ncz
-                for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
-                    if kind[b] != FLUID:
-                        continue
-                    rx = gx - x[b]
-                    rz = gz - z[b]
-                    r2 = rx * rx + rz * rz
-                    if r2 >= r_max2:
-                        continue
-                    r = math.sqrt(r2)
-                    wk = w_kernel(r, h_inv, C.alpha_d)
-                    fk = grad_factor(r, h_inv, C.alpha_d)
-                    vb = mass / rho[b]
-                    wv = vb * wk
-                    fv = vb * fk
-                    a00 += wv
-                    a01 -= wv * rx
-                    a02 -= wv * rz
-                    a10 += fv * rx
-                    a20 += fv * rz
-                    a11 -= fv * rx * rx
-                    a12 -= fv * rx * rz
-                    a22 -= fv * rz * rz
-                    b0 += mass * wk
-                    b1 += mass * fk * rx
-                    b2 += mass * fk * rz
-                    su += wv * P.u[b]
-                    sw += wv * P.w[b]
-            if a00 < MDBC_SHEPARD_MIN:
-                continue
-            rb = b0 / a00
-            # the matrix is not symmetric (a01 != a10): Cramer's rule
-            c0 = a11 * a22 - a12 * a12
-            c1 = a10 * a22 - a12 * a20
-            c2 = a10 * a12 - a11 * a20
-            det = a00 * c0 - a01 * c1 + a02 * c2
-            if abs(det) >= MDBC_DET_MIN:
-                d0 = b0 * c0 - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a12 - a11 * b2)
-                d1 = a00 * (b1 * a22 - a12 * b2) - b0 * c1 + a02 * (a10 * b2 - b1 * a20)
-                d2 = a00 * (a11 * b2 - b1 * a12) - a01 * (a10 * b2 - b1 * a20) + b0 * c2
-                rb = (d0 - gdx * d1 - gdz * d2) / det
-            rho[i] = rb if rb > C.rho0 else C.rho0
-            if B.slip:
-                inv_n = 1.0 / math.sqrt(gdx * gdx + gdz * gdz)
-                nx = gdx * inv_n
-                nz = gdz * inv_n
-                vx = su / a00 - uw
-                vz = sw / a00
-                vn = vx * nx + vz * nz
-                P.u[i] = uw + vx - 2.0 * vn * nx
-                P.w[i] = vz - 2.0 * vn * nz
-
-    return compile_stage(boundary_densities)
-
-
-def build_shifting(compile, compile_stage=None):
-    """The Fickian shifting stages compiled for a backend: ``shift_of(lo, hi, stride, P, G, C, S)`` and
-    ``shift_apply(lo, hi, stride, P, S)``, S a :class:`~wavegym.sph.state.Shifting`."""
-    compile_stage = compile_stage or compile
-    grad_factor = compile(K.wendland_grad_factor)
-    window = compile(neighbour_window)
-
-    def shift_of(lo, hi, stride, P, G, C, S):
-        """Each fluid particle's shift dr = -A h |u| dt grad C (Lind et al. 2012; the coefficient of
-        Skillen et al. 2013), grad C = sum_b V_b F r_ab over every neighbour (fluid and boundary, so
-        a wall is as full as water); where the divergence of position -sum V_b F r^2 shows a cut
-        support (the free surface) only the part normal to grad C is removed, a nearly lone
-        particle is not shifted.  Written to S.dx, S.dz (the positions are read only)."""
-        x = P.x
-        z = P.z
-        ncz = G.ncz
-        h_inv = 1.0 / C.h
-        r_max2 = 4.0 * C.h * C.h
-        k = S.coef * C.h * S.dt
-        for a in range(lo, hi, stride):
-            S.dx[a] = 0.0
-            S.dz[a] = 0.0
-            if P.kind[a] != FLUID:
-                continue
-            xa = x[a]
-            za = z[a]
-            gx = 0.0
-            gz = 0.0
-            div = 0.0
-            cx_lo, cx_hi, z_lo, z_hi = window(xa, za, G)
-            for ccx in range(cx_lo, cx_hi):
-                base = ccx * ncz
-                for b in range(G.cell_start[base + z_lo], G.cell_start[base + z_hi + 1]):
-                    dx = xa - x[b]
-                    dz = za - z[b]
-                    r2 = dx * dx + dz * dz
-                    if r2 >= r_max2:
-                        continue
-                    fv = C.mass / P.rho[b] * grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
-                    gx += fv * dx
-                    gz += fv * dz
-                    div -= fv * r2
-            if div < SHIFT_ALONE:
-                continue
-            speed = math.sqrt(P.u[a] * P.u[a] + P.w[a] * P.w[a])
-            sx = -k * speed * gx
-            sz = -k * speed * gz
-            if div < S.surface:
-                g2 = gx * gx + gz * gz
-                if g2 > 0.0:
-                    along = (sx * gx + sz * gz) / g2
-                    sx -= along * gx
-                    sz -= along * gz
-            S.dx[a] = sx
-            S.dz[a] = sz
-
-    def shift_apply(lo, hi, stride, P, S):
-        for a in range(lo, hi, stride):
-            P.x[a] = P.x[a] + S.dx[a]
-            P.z[a] = P.z[a] + S.dz[a]
-
-    return compile_stage(shift_of), compile_stage(shift_apply)
 
 
 def filter_fit_row(m00, m01, m02, m11, m12, m22):

@@ -3,8 +3,8 @@
 The kernels take their arrays and constants as the named tuples below rather
 than as long positional lists; Numba types a named tuple of arrays and scalars
 in CPU ``njit``/``prange`` code and in CUDA kernels alike, so both backends pass
-the same tuples.  A new term of the numerics (a boundary condition, a kernel
-correction, particle shifting) adds its fields here and its lines in
+the same tuples.  A new term of the numerics (a boundary condition, a filter)
+adds its fields here and its lines in
 :mod:`wavegym.sph.stages`.
 """
 from __future__ import annotations
@@ -111,33 +111,6 @@ class Relaxation(NamedTuple):
     x1: float
     rate: float
     dt: float
-
-
-class Boundary(NamedTuple):
-    """mDBC (``SPHConfig.boundary = "mdbc"``): the ghost node of boundary particle i lies at
-    (x_i + gdx[pid_i], z_i + gdz[pid_i]), mirrored across the wall into the fluid (a rigid
-    offset: the piston's ghosts move with it); (0, 0) for fluid particles.  ``on``: 0 is DBC
-    (the stage does nothing), 1 mDBC; ``slip`` 1 mirrors the ghost's velocity onto the
-    boundary particle (free slip) about the wall's velocity, which is ``piston_u`` on the
-    piston and 0 elsewhere."""
-
-    gdx: object
-    gdz: object
-    on: int
-    slip: int
-    piston_u: float
-
-
-class Shifting(NamedTuple):
-    """Fickian shifting (``SPHConfig.shifting = "fickian"``): each fluid particle's shift over a step
-    of ``dt`` goes to (dx, dz) before any is applied; ``coef`` is A (0: off, the stage is not run);
-    below a divergence of position of ``surface`` only the shift along the free surface is kept."""
-
-    dx: object
-    dz: object
-    coef: float
-    dt: float
-    surface: float
 
 
 class VelocityFilter(NamedTuple):

@@ -25,7 +25,7 @@ from ..wavemodel import Motion, WaveModel
 from ..motion import StillPiston
 from .backends import resolve_backend, solver_class
 from .config import SPHConfig
-from .geometry import build_particles, ghost_offsets, hydrostatic_density, particle_mass
+from .geometry import build_particles, hydrostatic_density, particle_mass
 from .kernels import alpha_d_2d
 from .solver import STATE_DTYPES
 from .state import DIFFUSION_CODES, FLUID, NO_DIFFUSION, Constants, Grid
@@ -133,14 +133,8 @@ class SPHTank(WaveModel):
         #: the particle arrays and the kernels of the backend
         self.solver = solver_class(self.backend)(x.astype(np.float64), z.astype(np.float64), rho, kind, shape,
                                                  self.constants, n_heights)
-        if cfg.boundary == "mdbc":
-            self.solver.set_ghosts(*ghost_offsets(x, z, kind, cfg), slip=cfg.boundary_slip == "free-slip")
-        if cfg.shifting == "fickian":
-            self.solver.set_shifting(cfg.shifting_coef, cfg.shifting_surface)
         if cfg.velocity_filter > 0.0:
             self.solver.set_velocity_filter(cfg.velocity_filter)
-        #: the pair loop keeps a neighbour list (SPHConfig.neighbour_list_allowed)
-        self._listed = cfg.neighbour_list_allowed
         self._set_list_skin(cfg.neighbour_skin)
         #: interaction passes so far (the benchmark reports them per step)
         self.force_evaluations = 0
@@ -256,10 +250,6 @@ class SPHTank(WaveModel):
         self._t = -cfg.settle_time
         t_end = self._t
         phases = cfg.settle_phases()
-        # mDBC takes over after the first phase: the starting lattice may stand off a wall (a tank length
-        # that is no multiple of dp), and the water's slump into that gap, against ghosts that see the
-        # gap, would push particles through the wall; DBC's continuity stops them
-        boundary_on, self.solver.boundary_on = self.solver.boundary_on, 0
         try:
             self._set_smoothing(cfg.settle_h)
             # still water barely moves: the run's skin is sized for its piston
@@ -272,10 +262,8 @@ class SPHTank(WaveModel):
                 chunk = max(1, SETTLE_CALL_PARTICLE_STEPS // self.n_particles)
                 while self._t < t_end - 1e-12:
                     self._run(t_end, moving=False, relax=beta, max_steps=chunk)
-                self.solver.boundary_on = boundary_on
         finally:
             self.motion = motion
-            self.solver.boundary_on = boundary_on
             self._set_sound_speed(cfg.c0)
             self._set_smoothing(cfg.h)
             self._set_list_skin(cfg.neighbour_skin)
@@ -320,8 +308,7 @@ class SPHTank(WaveModel):
 
     def _set_list_skin(self, skin: float) -> None:
         """Keep the pair loop's neighbour list with a skin of ``skin`` times the present h (where it keeps one)."""
-        if self._listed:
-            self.solver.set_neighbour_skin(skin * self.h)
+        self.solver.set_neighbour_skin(skin * self.h)
 
     def _snapshot(self) -> dict:
         """Host copies of the particle state (x, z, u, w, rho, kind, pid) in the solver's order."""
