@@ -189,19 +189,22 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
 
 
 def test_a_held_out_run_of_other_solver_code_is_run_again(tmp_path):
-    """The study keeps a completed run only for the same dp and the same solver sources."""
+    """The study keeps a completed run only for the same dp and the same sources, which the run engine's
+    summary names (versions.sources)."""
     import json
 
+    from wavegym.fingerprint import source_fingerprint
+    from wavegym.outputs import RUN_ENTRY, versions
     from wavegym.validation import heldout
-    from wavegym.validation.cache import code_version
 
-    code = code_version("sph")
-    summary = {"status": "completed", "plan": {"dp": 0.02}, heldout.SOLVER_CODE: code}
+    code = source_fingerprint(RUN_ENTRY)
+    assert versions()["sources"] == code
+    summary = {"status": "completed", "plan": {"dp": 0.02}, "versions": versions()}
     (tmp_path / heldout.SUMMARY).write_text(json.dumps(summary))
     assert heldout.completed_run(tmp_path, 0.02, code) == summary
     assert heldout.completed_run(tmp_path, 0.02, "other code") is None
     assert heldout.completed_run(tmp_path, 0.03, code) is None
     assert heldout.completed_run(tmp_path) == summary  # the report reads any completed run
-    summary.pop(heldout.SOLVER_CODE)  # a run made before the key: run again
+    summary["versions"].pop("sources")  # a run made before the key: run again
     (tmp_path / heldout.SUMMARY).write_text(json.dumps(summary))
     assert heldout.completed_run(tmp_path, 0.02, code) is None

@@ -202,14 +202,21 @@ def finite_rows(t, values) -> int:
 
 
 # --- summary.json ------------------------------------------------------------------------
+#: the entry module whose sources (:func:`~wavegym.fingerprint.source_fingerprint`: it and every wavegym
+#: module it reaches, the tiers and the solver among them) a summary's ``versions.sources`` hashes
+RUN_ENTRY = "wavegym.run"
+
+
 def versions() -> dict:
-    """Versions of what produced the numbers (numba read from its metadata, not imported)."""
+    """Versions of what produced the numbers (numba read from its metadata, not imported), and
+    ``sources``: the hash of the wavegym sources a run's numbers come from."""
     from importlib import metadata
 
     from . import __version__
+    from .fingerprint import source_fingerprint
 
     out = {"wavegym": __version__, "numpy": np.__version__, "python": platform.python_version(),
-           "platform": platform.platform()}
+           "platform": platform.platform(), "sources": source_fingerprint(RUN_ENTRY)}
     try:
         out["numba"] = metadata.version("numba")
     except metadata.PackageNotFoundError:

@@ -2,8 +2,8 @@
 
 Each scene (``configs/heldout/*.toml`` by default) is planned on the SPH tier and run with the same
 engine as ``wavegym run`` into ``<out>/<scene>/`` (probes.csv, summary.json); a run whose summary says
-it completed for the same scene and dp with the same solver code (``SOLVER_CODE``, the sources the SPH
-tier's numbers come from) is not run again, so the study fills over several sittings.
+it completed for the same scene and dp with the same sources (the summary's ``versions.sources``, which
+the run engine writes) is not run again, so the study fills over several sittings.
 :func:`analyse` then reads each probe's first harmonic over the plan's steady window against the
 linear tier's at the same x and window, the planner's predicted height there, the bed sensor against
 what the gauge's own wave implies (rho g a1 / cosh kh), and the CPU time against the plan's estimate.
@@ -22,8 +22,6 @@ from ..probes import ELEVATION, PRESSURE
 
 #: the record of a completed run inside a scene's folder
 SUMMARY = "summary.json"
-#: the key a study's run adds to its summary: the fingerprint of the SPH tier's sources
-SOLVER_CODE = "solver_code"
 
 
 def shipped_heldout_dir() -> Optional[Path]:
@@ -35,7 +33,8 @@ def shipped_heldout_dir() -> Optional[Path]:
 
 
 def completed_run(folder: Path, dp: Optional[float] = None, code: Optional[str] = None) -> Optional[dict]:
-    """The summary of a completed run (of this dp and solver code, when given) in ``folder``, or None."""
+    """The summary of a completed run (of this dp and these sources, when given: ``versions.sources``,
+    :func:`~wavegym.outputs.versions`) in ``folder``, or None."""
     f = Path(folder) / SUMMARY
     try:
         s = json.loads(f.read_text(encoding="utf-8"))
@@ -43,7 +42,7 @@ def completed_run(folder: Path, dp: Optional[float] = None, code: Optional[str] 
         return None
     if s.get("status") != "completed" or not isinstance(s.get("plan"), dict):
         return None
-    if code is not None and s.get(SOLVER_CODE) != code:
+    if code is not None and (s.get("versions") or {}).get("sources") != code:
         return None
     if dp is None:
         return s
@@ -53,25 +52,21 @@ def completed_run(folder: Path, dp: Optional[float] = None, code: Optional[str] 
 def run_scene(path: Path, out: Path, log=print, quiet: bool = True) -> Path:
     """Plan ``path``'s scene on the SPH tier and run it into ``out/<name>`` unless a completed run of
     the same plan's dp is there; the folder."""
-    from ..files import write_text_atomic
+    from ..fingerprint import source_fingerprint
+    from ..outputs import RUN_ENTRY
     from ..plan import plan as make_plan
     from ..run import run_planned
     from ..scene import load_scene
-    from .cache import code_version
 
     scene = load_scene(str(path))
     p = make_plan(scene, model="sph")
     folder = Path(out) / scene.name
-    code = code_version("sph")
+    code = source_fingerprint(RUN_ENTRY)
     if completed_run(folder, p.dp, code) is not None:
         log(f"{scene.name}: completed run in {folder}")
         return folder
     log(f"{scene.name}: dp {p.dp * 1e3:.3g} mm, {p.particles:,} particles, about {p.est_seconds / 60:.0f} min")
     run_planned(scene, p, folder, plot=False, quiet=quiet)
-    summary = completed_run(folder)
-    if summary is not None:  # stopped early or diverged: no key, run again next time
-        summary[SOLVER_CODE] = code
-        write_text_atomic(folder / SUMMARY, json.dumps(summary, indent=1))
     return folder
 
 
