@@ -62,11 +62,14 @@ def _pair_once(compile):
     laminar = compile(K.laminar_viscosity)
     factors = compile(diffusion_factors)
 
-    def pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2, dif, hyd):
-        """Pair (a, b) at r2 < 4 h^2, a's values given: b's terms are added to R[b], a's returned as
-        (ax, az, drho, -mu).  The pair forces are equal and opposite, continuity is the same sum both
-        ways, the density diffusion between fluid particles changes sign; fa, fb are 1 for fluid and 0
-        for a wall (whose momentum follows its own rules)."""
+    def terms(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, h_inv, eta2, dif, hyd):
+        """The pair (a, b) at r2 < 4 h^2, a's values given: a's terms (ax, az, drho, -mu) and b's
+        (ax, az, drho, -mu), written once for every loop.  The pair forces are equal and opposite
+        (Monaghan 1992's symmetric pressure term with his artificial viscosity Pi_ab, Lo & Shao's
+        laminar term), continuity (m_b u_ab.grad W) is the same sum both ways, and the density
+        diffusion (Molteni & Colagrossi 2009; Fourtakas et al. 2019 less the hydrostatic part) acts
+        between fluid particles only and changes sign; fa, fb are 1 for fluid and 0 for a wall
+        (which takes continuity alone: the dynamic boundary condition)."""
         F = grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
         du = ua - P.u[b]
         dw = wa - P.w[b]
@@ -76,7 +79,6 @@ def _pair_once(compile):
         mF = C.mass * F
         # continuity m_b u_ab.gradW, plus 2 delta h c0 (rho_a - rho_b - hydrostatic) F V_b
         diff = dif * fa * fb * (ra - rb - hyd * (P.z[b] - za))
-        R.drho[b] += mF * (dot_ur - diff * ia)
         # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho, plus Pi_ab
         mu = viscous_rate(dot_ur, r2, C.h, eta2)
         pterm = pra * ib + P.p_rho[b] * ia + viscosity(mu, 0.5 * (ca + P.csound[b]), 0.5 * (ra + rb), C.alpha)
@@ -85,10 +87,18 @@ def _pair_once(compile):
         fz = coef * dz
         # laminar viscosity (symmetric in a and b), 0 when switched off
         lam = C.mass * laminar(F, r2, eta2, C.nu, ra + rb)
-        R.ax[b] -= fb * (fx + lam * du)
-        R.az[b] -= fb * (fz + lam * dw)
-        R.visc_max[b] = max(R.visc_max[b], -fb * mu)
-        return fa * (fx + lam * du), fa * (fz + lam * dw), mF * (dot_ur + diff * ib), -fa * mu
+        return (fa * (fx + lam * du), fa * (fz + lam * dw), mF * (dot_ur + diff * ib), -fa * mu,
+                -fb * (fx + lam * du), -fb * (fz + lam * dw), mF * (dot_ur - diff * ia), -fb * mu)
+
+    def pair(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C, R, h_inv, eta2, dif, hyd):
+        """The pair-once loops' pair: b's terms added to R[b], a's returned as (ax, az, drho, -mu)."""
+        dax, daz, ddr, dmu, bax, baz, bdr, bmu = terms(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C,
+                                                       h_inv, eta2, dif, hyd)
+        R.drho[b] += bdr
+        R.ax[b] += bax
+        R.az[b] += baz
+        R.visc_max[b] = max(R.visc_max[b], bmu)
+        return dax, daz, ddr, dmu
 
     def own(a, P):
         """Particle a's values its pairs read: x, z, u, w, rho, P/rho, 1/rho, c (float64 even where
@@ -108,14 +118,15 @@ def _pair_once(compile):
         dif, hyd = factors(C)
         return 1.0 / C.h, 0.01 * C.h * C.h, 4.0 * C.h * C.h, dif, hyd
 
-    return compile(pair), compile(own), compile(add_own), compile(pair_constants)
+    terms = compile(terms)
+    return compile(pair), compile(own), compile(add_own), compile(pair_constants), terms
 
 
 def _pair_loops(compile):
     """The pair-once loops over the cells (:func:`rates_symmetric`) and over a neighbour list
     (:func:`rates_listed`), compiled with ``compile`` as pure Python functions for the caller to
     compile as stages."""
-    pair, own, add_own, pair_constants = _pair_once(compile)
+    pair, own, add_own, pair_constants, _ = _pair_once(compile)
     sym_window = compile(symmetric_window)
 
     def rates_symmetric(lo, hi, stride, P, G, C, R, cell):
@@ -230,14 +241,10 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
     compile_pair = compile_pair or compile_stage
     sponge = compile(K.damping_factor)
     w_kernel = compile(K.wendland_w)
-    grad_factor = compile(K.wendland_grad_factor)
     tait = compile(K.tait_pressure)
     sound = compile(K.sound_speed)
-    viscous_rate = compile(K.viscous_rate)
-    viscosity = compile(K.monaghan_viscosity)
-    laminar = compile(K.laminar_viscosity)
     window = compile(neighbour_window)
-    diffusion_factors_of = compile(diffusion_factors)
+    _, own, _, pair_constants, terms = _pair_once(compile)
 
     def cell_of(xi, zi, G):
         """(cell id, 1 if (xi, zi) is off the grid or NaN else 0); an off-grid
@@ -263,94 +270,51 @@ def build(compile, compile_stage=None, compile_pair=None) -> Stages:
             P.csound[i] = sound(r, C.rho0, C.c0, C.gamma)
 
     def rates(lo, hi, stride, P, G, C, R):
-        """Rates of change of each particle a from its neighbours, written to R[a].
+        """Rates of change of each particle a from its neighbours, written to R[a]: a's side of
+        :func:`_pair_once`'s terms summed over every neighbour within 2h, gravity on fluid.
 
-        Boundary particles (kind != FLUID) get only continuity from fluid
-        neighbours (dynamic boundary condition); fluid particles feel everything.
-        Density diffusion acts between fluid particles only.
-
-        The kind of a is decided once, outside the neighbour loops; the loops run
-        over contiguous index ranges (the cells of one grid column) and branch
-        only on the support test: the self pair contributes exactly zero and
-        boundary neighbours are masked with a 0/1 factor, so a GPU warp stays
-        converged and the CPU's loop has no unpredictable branch.
+        Boundary particles (kind != FLUID) get only continuity from fluid neighbours (dynamic
+        boundary condition); fluid particles feel everything; wall-wall pairs are skipped.  The
+        loops run over contiguous index ranges (the cells of one grid column) and branch only on
+        the support and the wall-wall test: the self pair contributes exactly zero and a wall's
+        terms are masked with a 0/1 factor.  The gather the CUDA twin runs; the CPU runs the
+        pair-once loops of the same terms.
         """
         x = P.x
         z = P.z
-        u = P.u
-        w = P.w
-        rho = P.rho
-        p_rho = P.p_rho
-        csound = P.csound
-        inv_rho = P.inv_rho
         kind = P.kind
         cell_start = G.cell_start
         ncz = G.ncz
-        mass = C.mass
-        h = C.h
-        alpha = C.alpha
-        h_inv = 1.0 / h
-        eta2 = 0.01 * h * h
-        r_max2 = 4.0 * h * h
-        # Fourtakas: subtract the hydrostatic density difference rho0 g (z_b - z_a) / c0^2
-        dif, hyd = diffusion_factors_of(C)
+        h_inv, eta2, r_max2, dif, hyd = pair_constants(C)
         for a in range(lo, hi, stride):
-            xa = x[a]
-            za = z[a]
-            ua = u[a]
-            wa = w[a]
-            ra = rho[a]
-            pra = p_rho[a]
-            ia = inv_rho[a]
-            ca = float(csound[a])  # float64 even where csound is stored in float32
+            xa, za, ua, wa, ra, pra, ia, ca, fa = own(a, P)
             sax = 0.0
             saz = 0.0
             sdr = 0.0
             vmax = 0.0
             cx_lo, cx_hi, z_lo, z_hi = window(xa, za, G)
-            fluid_a = kind[a] == FLUID
             for ccx in range(cx_lo, cx_hi):
                 base = ccx * ncz
                 b0 = cell_start[base + z_lo]
                 b1 = cell_start[base + z_hi + 1]
-                if fluid_a:
-                    for b in range(b0, b1):
-                        dx = xa - x[b]
-                        dz = za - z[b]
-                        r2 = dx * dx + dz * dz
-                        if r2 >= r_max2:
-                            continue
-                        F = grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
-                        dot_ur = (ua - u[b]) * dx + (wa - w[b]) * dz
-                        rb = rho[b]
-                        ib = inv_rho[b]
-                        fb = 1.0 if kind[b] == FLUID else 0.0
-                        # continuity m_b u_ab.gradW, plus 2 delta h c0 (rho_a - rho_b - hydrostatic) F V_b
-                        sdr += mass * F * (dot_ur + dif * fb * (ra - rb - hyd * (z[b] - za)) * ib)
-                        # (P_a + P_b)/(rho_a rho_b) written with per-particle P/rho and 1/rho, plus Pi_ab
-                        mu = viscous_rate(dot_ur, r2, h, eta2)
-                        pterm = pra * ib + p_rho[b] * ia + viscosity(mu, 0.5 * (ca + csound[b]), 0.5 * (ra + rb), alpha)
-                        vmax = max(vmax, -mu)
-                        coef = -mass * F * pterm
-                        lam = mass * laminar(F, r2, eta2, C.nu, ra + rb)
-                        sax += coef * dx + lam * (ua - u[b])
-                        saz += coef * dz + lam * (wa - w[b])
-                else:
-                    for b in range(b0, b1):
-                        dx = xa - x[b]
-                        dz = za - z[b]
-                        r2 = dx * dx + dz * dz
-                        if r2 >= r_max2 or kind[b] != FLUID:
-                            continue
-                        F = grad_factor(math.sqrt(r2), h_inv, C.alpha_d)
-                        sdr += mass * F * ((ua - u[b]) * dx + (wa - w[b]) * dz)
+                for b in range(b0, b1):
+                    dx = xa - x[b]
+                    dz = za - z[b]
+                    r2 = dx * dx + dz * dz
+                    if r2 >= r_max2:
+                        continue
+                    fb = 1.0 if kind[b] == FLUID else 0.0
+                    if fa + fb == 0.0:
+                        continue  # wall-wall: nothing
+                    dax, daz, ddr, dmu, _, _, _, _ = terms(b, dx, dz, r2, za, ua, wa, ra, pra, ia, ca, fa, fb, P, C,
+                                                           h_inv, eta2, dif, hyd)
+                    sax += dax
+                    saz += daz
+                    sdr += ddr
+                    vmax = max(vmax, dmu)
             R.drho[a] = sdr
-            if fluid_a:
-                R.ax[a] = sax
-                R.az[a] = saz - C.g
-            else:
-                R.ax[a] = 0.0
-                R.az[a] = 0.0
+            R.ax[a] = sax
+            R.az[a] = saz - C.g * fa
             R.visc_max[a] = vmax
 
     def clear_rates(lo, hi, stride, P, C, R):
