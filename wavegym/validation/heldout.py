@@ -73,7 +73,7 @@ def run_scene(path: Path, out: Path, log=print, quiet: bool = True) -> Path:
 def analyse(path: Path, folder: Path) -> dict:
     """The held-out table's rows for one scene's completed run in ``folder``."""
     from ..outputs import read_probes_csv
-    from .decay import first_harmonic
+    from .decay import first_harmonic, phase_speed
     from ..plan import build_model, plan as make_plan, travel_loss
     from ..scene import load_scene
 
@@ -105,15 +105,28 @@ def analyse(path: Path, folder: Path) -> dict:
         rows.append({"scene": scene.name, "probe": q.name, "x": q.x, "x_over_L": q.x * k / (2 * math.pi),
                      "measured": a_sph / a_lin, "predicted": pred.ratio, "uncertainty": pred.uncertainty,
                      "outside": list(pred.outside), "a_sph_mm": 1e3 * a_sph, "a_linear_mm": 1e3 * a_lin})
+    # the tank's own wavenumber, from the gauges' first-harmonic phases over the window they share
+    gauges = [q for q in scene.probes if q.kind == ELEVATION and q.name in windows]
+    k_own, celerity_pct = None, None
+    if len(gauges) >= 2:
+        t0 = max(windows[q.name][0] for q in gauges)
+        t1 = min(windows[q.name][1] for q in gauges)
+        if t1 - t0 >= 2 * T:
+            phases = [first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)[1] for q in gauges]
+            c = phase_speed([q.x for q in gauges], phases, T, h)
+            k_own, celerity_pct = 2 * math.pi / T / c["c"], c["error_pct"]
     sensors = []
     for q in scene.probes:
         if q.kind != PRESSURE or q.name not in windows or q.x not in a1_at:
             continue
         t0, t1 = windows[q.name]
         p1 = first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)[0]
-        implied = theory.RHO_WATER * theory.G * a1_at[q.x] * float(theory.dynamic_pressure_factor(T, h, q.z))
+        rho_g_a = theory.RHO_WATER * theory.G * a1_at[q.x]
+        implied = rho_g_a * float(theory.dynamic_pressure_factor(T, h, q.z))
+        own = None if k_own is None else rho_g_a * float(theory.dynamic_pressure_factor_kz(k_own, h, q.z))
         sensors.append({"probe": q.name, "x": q.x, "first_harmonic_pa": p1, "implied_pa": implied,
-                        "ratio": p1 / implied})
+                        "ratio": p1 / implied, "implied_own_k_pa": own,
+                        "ratio_own_k": None if own is None else p1 / own})
     cost = summary.get("cost", {})
     return {"scene": scene.name, "source": str(path), "period": T, "depth": h, "kh": k * h,
             "wave_height": float(pl["wave_height"]), "steepness": float(pl["steepness"]), "dp": dp,
@@ -121,6 +134,7 @@ def analyse(path: Path, folder: Path) -> dict:
             "particles": summary.get("particles_actual"), "cpu_seconds": cost.get("cpu_seconds"),
             "wall_seconds": cost.get("wall_seconds"), "estimated_seconds": float(pl["est_seconds"]),
             "throughput": float(pl["throughput"]), "gauges": rows, "sensors": sensors,
+            "celerity_error_pct": celerity_pct,
             "reasons": [r for r in pl["reasons"] if r.startswith("dp =") or r.startswith("expected SPH")]}
 
 
@@ -138,21 +152,28 @@ def report(results: list, out: Path) -> Path:
                          f"{r['H_over_dp']:.1f} | {r['depth_over_dp']:.0f} | {g['probe']} | {g['x_over_L']:.2f} | "
                          f"{g['predicted']:.3f} | {g['measured']:.3f} | {g['measured'] - g['predicted']:+.3f} | "
                          f"{', '.join(g['outside']) or '-'} |")
-    lines += ["", "Bed pressure sensor: its first harmonic against rho g a1 / cosh kh with the gauge's own a1 at "
-              "the same x (read as the code each run was made with reads it: summary.json `versions`); the run's "
-              "wall and CPU seconds (settle included, on a machine shared with other work) against the plan's "
-              "estimate of the wall time at its throughput:", "",
-              "| scene | sensor | first harmonic (Pa) | implied (Pa) | ratio | particles | wall s | CPU s | "
-              "plan's estimate (s) | at particle-steps/s |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += ["", "Bed pressure sensor: its first harmonic against rho g a1 cosh kz / cosh kh with the gauge's own a1 "
+              "at the same x, with the linear k and with the tank's own k (from the gauges' first-harmonic phases "
+              "over the window they share; its celerity against linear theory beside it), read as the code each run "
+              "was made with reads it (summary.json `versions`); the run's wall and CPU seconds (settle included, "
+              "on a machine shared with other work) against the plan's estimate of the wall time at its "
+              "throughput:", "",
+              "| scene | sensor | first harmonic (Pa) | implied (Pa) | ratio | celerity % | ratio with the tank's k | "
+              "particles | wall s | CPU s | plan's estimate (s) | at particle-steps/s |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def opt(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
     for r in results:
         for s in r["sensors"] or [{"probe": "-", "first_harmonic_pa": float("nan"), "implied_pa": float("nan"),
                                    "ratio": float("nan")}]:
             cpu, wall = r["cpu_seconds"], r["wall_seconds"]
             lines.append(f"| {r['scene']} | {s['probe']} | {s['first_harmonic_pa']:.1f} | {s['implied_pa']:.1f} | "
-                         f"{s['ratio']:.3f} | {r['particles'] or 0:,} | {wall if wall is None else round(wall)} | "
-                         f"{cpu if cpu is None else round(cpu)} | {r['estimated_seconds']:.0f} | "
-                         f"{r['throughput']:.2g} |")
+                         f"{s['ratio']:.3f} | {opt(r.get('celerity_error_pct'), '+.2f')} | "
+                         f"{opt(s.get('ratio_own_k'), '.3f')} | {r['particles'] or 0:,} | "
+                         f"{wall if wall is None else round(wall)} | {cpu if cpu is None else round(cpu)} | "
+                         f"{r['estimated_seconds']:.0f} | {r['throughput']:.2g} |")
     res = [g["measured"] - g["predicted"] for r in results for g in r["gauges"]]
     if res:
         lines += ["", f"Over {len(res)} gauges: measured - predicted rms {math.sqrt(np.mean(np.square(res))):.3f}, "
