@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from wavegym import numerics
+from wavegym import numerics, theory
 from wavegym.numerics import parse_numerics
 from wavegym import plan as planmod
 from wavegym.errors import SceneError
@@ -128,8 +128,18 @@ def test_the_planner_takes_the_coarser_dp_its_decay_model_allows_for_a_users_sce
     assert plain.dp == pytest.approx(0.006) and "H/dp >= 10" in plain.describe()
 
 
+def _without_pressure_probes(path):
+    """The scene at ``path`` less its pressure probes (each a [[probes]] block up to the next table)."""
+    import re
+
+    blocks = re.split(r"(?m)^(?=\[)", path.read_text())
+    kept = [b for b in blocks if not (b.startswith("[[probes]]") and 'kind = "pressure"' in b)]
+    return parse_scene("".join(kept), source=str(path))
+
+
 def test_outside_the_measured_range_the_planner_halves_the_budget_and_says_so():
-    deep = load_scene(str(HELDOUT / "deep_T0.7_h0.35.toml"))
+    # the deep scene's gauges alone (its bed sensor asks for more particles per wavelength: the next test)
+    deep = _without_pressure_probes(HELDOUT / "deep_T0.7_h0.35.toml")
     p = plan(deep, model="sph")
     text = p.describe()
     assert "half the 5% budget" in text and "kh 2.89 > 1.38 measured" in text
@@ -139,6 +149,26 @@ def test_outside_the_measured_range_the_planner_halves_the_budget_and_says_so():
     # the same scene in water of a depth the model has seen plans with the whole budget
     model = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
     assert model.outside(0.02, 1.5, 1.15, 0.05, 0.4) == []
+
+
+def test_a_pressure_probe_deep_under_the_wave_asks_for_particles_per_wavelength():
+    """The deep scene's bed sensor (k h = 2.89) read 0.874 of its wave at L/dp 48 and 0.967 at 76
+    (docs/notes/bed-sensor-standoff.md): where a pressure probe lies k (h - z) >= 2 under the surface the
+    planner takes dp <= L / 75, and says why; its gauges alone plan coarser."""
+    path = HELDOUT / "deep_T0.7_h0.35.toml"
+    p = plan(load_scene(str(path)), model="sph")
+    L = float(theory.wavelength(0.7, 0.35))
+    assert p.dp <= L / planmod.DEEP_SENSOR_WAVELENGTH_PER_DP < 1.05 * p.dp
+    assert "L/dp >= 75 (pressure probe 'p_bed' lies k (h - z) = 2.89 under the surface" in p.describe()
+    gauges_only = plan(_without_pressure_probes(path), model="sph")
+    assert gauges_only.dp > 1.5 * p.dp
+    # a probe in the same tank 5 cm under the surface (k (h - z) = 0.41) does not ask for it
+    text = path.read_text().replace("z = 0.0", "z = 0.3")
+    assert plan(parse_scene(text, source=str(path)), model="sph").dp == gauges_only.dp
+    # a coupled window asks for it only for the probes inside it: the Kobe bed sensor at 24.6 m, kh 3.36
+    kobe = plan(load_scene("kobe_T1.15_A33.0_h1.10"), model="coupled")
+    assert kobe.dp <= float(theory.wavelength(1.15, 1.1)) / planmod.DEEP_SENSOR_WAVELENGTH_PER_DP
+    assert "pressure probe 'p_bottom' lies k (h - z) = 3.36" in kobe.describe()
 
 
 def test_the_decay_model_meets_its_stated_uncertainty_on_its_measured_runs():

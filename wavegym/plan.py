@@ -70,6 +70,13 @@ WAVE_HEIGHT_PER_DP = 10.0
 DEPTH_PER_DP = 20.0
 #: particles over the water above an obstacle, where the wave steepens and breaks
 OBSTACLE_GAP_PER_DP = 10.0
+#: a pressure probe this deep under the still surface in the wave's own decay length, k (h - z), reads
+#: a wave pressure cosh k(h - z) times smaller than the surface's, and as sensitive to the wave's k: there
+#: dp is at most L / DEEP_SENSOR_WAVELENGTH_PER_DP.  The held-out deep scene's bed sensor (kh 2.89) read
+#: 0.874 of its wave at L/dp 48 (the SPH wave 2 % slow) and 0.967 at L/dp 76 (0.7 % slow), its gauges
+#: right at both (docs/notes/bed-sensor-standoff.md)
+DEEP_SENSOR_KD = 2.0
+DEEP_SENSOR_WAVELENGTH_PER_DP = 75.0
 
 # --- resolution for the distance travelled ----------------------------------------------
 #: SPH loses wave height as the wave travels, faster at coarser dp.  Model: the
@@ -730,13 +737,22 @@ def _travel_numerics(scene: Scene) -> dict:
 
 
 def resolution_rule(scene: Scene, dp: Optional[float], wave: Optional[Wave],
-                    travel: Optional[float] = None) -> Decision:
+                    travel: Optional[float] = None, probes: Optional[tuple] = None) -> Decision:
     """The coarsest dp that meets every accuracy limit, or the one asked for (warned about when coarser).
-    ``travel``: how far (m) the wave runs in SPH (default: to the farthest probe from the piston)."""
+    ``travel``: how far (m) the wave runs in SPH (default: to the farthest probe from the piston);
+    ``probes``: the probes SPH reads (default: the scene's)."""
     h = scene.depth
     x_far = _farthest_probe(scene) if travel is None else travel
     limits = {f"depth/dp >= {DEPTH_PER_DP:g}": h / DEPTH_PER_DP}
     notes = []
+    if wave is not None:
+        deep = [(wave.k * (h - p.z), p.name) for p in (scene.probes if probes is None else probes)
+                if p.kind == PRESSURE and wave.k * (h - p.z) >= DEEP_SENSOR_KD]
+        if deep:
+            kd, name = max(deep)
+            limits[f"L/dp >= {DEEP_SENSOR_WAVELENGTH_PER_DP:g} (pressure probe {name!r} lies k (h - z) = {kd:.2f} "
+                   f"under the surface, where the wave's pressure follows its k)"] = \
+                wave.L / DEEP_SENSOR_WAVELENGTH_PER_DP
     if scene.obstacle is not None:
         gap = h - scene.obstacle.height
         limits[f"(water over the box {gap:g} m)/dp >= {OBSTACLE_GAP_PER_DP:g}"] = gap / OBSTACLE_GAP_PER_DP
@@ -1109,7 +1125,8 @@ def _coupled(scene: Scene, wave: Wave, dp: Optional[float], run_time: float, bac
     first, last, _ = _targets(scene)
     travel = float(f"{max([last] + [p.x for p in scene.probes if x_in <= p.x <= x_out]) - (x_in + rz):.3g}")
     reasons += numerics_rule(scene).reasons
-    res = resolution_rule(scene, dp, wave, travel=travel)
+    res = resolution_rule(scene, dp, wave, travel=travel,
+                          probes=tuple(p for p in scene.probes if x_in <= p.x <= x_out))
     reasons += res.reasons
     warnings += res.warnings
     dp_used = res.value
