@@ -145,7 +145,7 @@ def test_outside_the_measured_range_the_planner_halves_the_budget_and_says_so():
     assert "half the 5% budget" in text and "kh 2.89 > 1.38 measured" in text
     assert any("its prediction is an extrapolation" in w for w in p.warnings)
     # and quotes the largest miss on the held-out scenes as its uncertainty there, not the fit's rms
-    assert "+- 4% (its largest miss on the held-out scenes; outside its measured runs: kh 2.89" in text
+    assert "+- 6% (its largest miss on the held-out scenes; outside its measured runs: kh 2.89" in text
     # the same scene in water of a depth the model has seen plans with the whole budget
     model = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
     assert model.outside(0.02, 1.5, 1.15, 0.05, 0.4) == []
@@ -195,7 +195,8 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
     """Every committed run of docs/validation/heldout (scenes no model was fitted on, run as planned): the
     measured height at each gauge within two rms of the fit where the model's runs cover the scene, and
     within the uncertainty quoted outside them; the user's first scene at least 95 % of linear at both
-    gauges and within 2 % of the prediction, its bed sensor within 5 % of its own wave."""
+    gauges and within 2 % of the prediction, its bed sensor within 5 % of its own wave; the deep scene's bed
+    sensor, planned for, within 5 % too."""
     from wavegym.validation import heldout
 
     records = Path(__file__).resolve().parent.parent / "docs" / "validation" / "heldout"
@@ -214,6 +215,10 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
             assert r["dp"] >= 0.015 and all(g["measured"] >= 0.95 for g in r["gauges"])
             assert all(abs(g["measured"] - g["predicted"]) <= 0.02 for g in r["gauges"])
             # its bed sensor within 5 % of what its own gauge's wave implies (measured 0.969)
+            assert all(abs(sensor["ratio"] - 1.0) < 0.05 for sensor in r["sensors"]), r["sensors"]
+        if r["scene"] == "deep_T0.7_h0.35":
+            # planned for its bed sensor (L/dp >= 75): within 5 % of its own wave (0.967; 0.874 at L/dp 48)
+            assert r["dp"] <= 0.765 / planmod.DEEP_SENSOR_WAVELENGTH_PER_DP
             assert all(abs(sensor["ratio"] - 1.0) < 0.05 for sensor in r["sensors"]), r["sensors"]
     assert seen >= 8
 

@@ -177,9 +177,10 @@ class DecayModel:
 
 
 #: the uncertainty a decay model's prediction carries outside its measured runs' range: the largest miss
-#: of the wave preset's model on the scenes it was not fitted on (docs/validation/heldout: +4.1 % in deep
-#: water, kh 2.9, where it is pessimistic; -3.6 % in shallow water, kh 0.52, where it is optimistic)
-OUTSIDE_RANGE_UNCERTAINTY = 0.042
+#: of the wave preset's model on the scenes it was not fitted on (docs/validation/heldout: +5.8 % in deep
+#: water, kh 2.9, at the dp 10 mm its bed sensor asks for, where the model is pessimistic (+4.2 % at the
+#: 16 mm its gauges alone asked for); -3.6 % in shallow water, kh 0.52, where it is optimistic)
+OUTSIDE_RANGE_UNCERTAINTY = 0.058
 #: a scene figure up to this fraction beyond the measured runs' range still counts as covered
 DECAY_RANGE_SLACK = 0.1
 #: which side of the measured range a decay model may not be trusted beyond, per figure: (below, above).
