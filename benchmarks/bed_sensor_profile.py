@@ -19,7 +19,8 @@ from pathlib import Path
 
 from wavegym import theory
 from wavegym.outputs import read_probes_csv
-from wavegym.validation.decay import first_harmonic, phase_speed
+from wavegym.validation.decay import first_harmonic
+from wavegym.validation.heldout import own_wavenumber
 
 
 def profile(folder: Path) -> dict:
@@ -32,14 +33,11 @@ def profile(folder: Path) -> dict:
     windows = {w["probe"]: (w["t_start"], w["t_end"]) for w in summary["plan"]["steady_windows"]}
     names, t, v = read_probes_csv(folder / "probes.csv")
     gauges = [p for p in probes if p["kind"] == "elevation"]
-    t0 = max(windows[g["name"]][0] for g in gauges)
-    t1 = min(windows[g["name"]][1] for g in gauges)
-    fits = {g["name"]: first_harmonic(t, v[:, names.index(g["name"])], T, t0, t1) for g in gauges}
-    c = phase_speed([g["x"] for g in gauges], [fits[g["name"]][1] for g in gauges], T, h)
+    wave_k = own_wavenumber(t, v, names, [(g["name"], g["x"]) for g in gauges], windows, T, h)
+    t0, t1, k_own = wave_k["t_start"], wave_k["t_end"], wave_k["k"]
     k_lin = float(theory.wavenumber(T, h))
-    k_own = 2 * math.pi / T / c["c"]
     last = gauges[-1]
-    a1 = fits[last["name"]][0]
+    a1 = first_harmonic(t, v[:, names.index(last["name"])], T, t0, t1)[0]
     rows = []
     for p in probes:
         if p["kind"] != "pressure" or abs(p["x"] - last["x"]) > 1e-9:
@@ -51,7 +49,7 @@ def profile(folder: Path) -> dict:
                      "ratio_own_k": pa / (rho_g_a * float(theory.dynamic_pressure_factor_kz(k_own, h, p["z"])))})
     lin = summary["steady_amplitudes"][last["name"]]["linear_theory"]
     return {"run": str(folder), "dp": summary["plan"]["dp"], "L_over_dp": 2 * math.pi / k_lin / summary["plan"]["dp"],
-            "celerity_error_pct": c["error_pct"], "gauge_over_linear": a1 / lin,
+            "celerity_error_pct": wave_k["celerity_error_pct"], "gauge_over_linear": a1 / lin,
             "cpu_seconds": summary["cost"]["cpu_seconds"], "rows": rows}
 
 

@@ -32,6 +32,23 @@ def shipped_heldout_dir() -> Optional[Path]:
     return None if d is None or not (d / "heldout").is_dir() else d / "heldout"
 
 
+def own_wavenumber(t, v, names: list, gauges: list, windows: dict, T: float, h: float) -> Optional[dict]:
+    """The tank's own wavenumber from its elevation gauges' first-harmonic phases over the steady window they
+    share: {"k", "celerity_error_pct", "t_start", "t_end"}, or None with fewer than two gauges or a shared
+    window under two periods.  ``gauges``: (name, x) pairs; ``windows``: name -> (t_start, t_end)."""
+    from .decay import first_harmonic, phase_speed
+
+    if len(gauges) < 2:
+        return None
+    t0 = max(windows[name][0] for name, _ in gauges)
+    t1 = min(windows[name][1] for name, _ in gauges)
+    if t1 - t0 < 2 * T:
+        return None
+    phases = [first_harmonic(t, v[:, names.index(name)], T, t0, t1)[1] for name, _ in gauges]
+    c = phase_speed([x for _, x in gauges], phases, T, h)
+    return {"k": 2 * math.pi / T / c["c"], "celerity_error_pct": c["error_pct"], "t_start": t0, "t_end": t1}
+
+
 def completed_run(folder: Path, dp: Optional[float] = None, code: Optional[str] = None) -> Optional[dict]:
     """The summary of a completed run (of this dp and these sources, when given: ``versions.sources``,
     :func:`~wavegym.outputs.versions`) in ``folder``, or None."""
@@ -73,7 +90,7 @@ def run_scene(path: Path, out: Path, log=print, quiet: bool = True) -> Path:
 def analyse(path: Path, folder: Path) -> dict:
     """The held-out table's rows for one scene's completed run in ``folder``."""
     from ..outputs import read_probes_csv
-    from .decay import first_harmonic, phase_speed
+    from .decay import first_harmonic
     from ..plan import build_model, plan as make_plan, travel_loss
     from ..scene import load_scene
 
@@ -106,15 +123,9 @@ def analyse(path: Path, folder: Path) -> dict:
                      "measured": a_sph / a_lin, "predicted": pred.ratio, "uncertainty": pred.uncertainty,
                      "outside": list(pred.outside), "a_sph_mm": 1e3 * a_sph, "a_linear_mm": 1e3 * a_lin})
     # the tank's own wavenumber, from the gauges' first-harmonic phases over the window they share
-    gauges = [q for q in scene.probes if q.kind == ELEVATION and q.name in windows]
-    k_own, celerity_pct = None, None
-    if len(gauges) >= 2:
-        t0 = max(windows[q.name][0] for q in gauges)
-        t1 = min(windows[q.name][1] for q in gauges)
-        if t1 - t0 >= 2 * T:
-            phases = [first_harmonic(t, v[:, names.index(q.name)], T, t0, t1)[1] for q in gauges]
-            c = phase_speed([q.x for q in gauges], phases, T, h)
-            k_own, celerity_pct = 2 * math.pi / T / c["c"], c["error_pct"]
+    wave_k = own_wavenumber(t, v, names, [(q.name, q.x) for q in scene.probes
+                                          if q.kind == ELEVATION and q.name in windows], windows, T, h)
+    k_own, celerity_pct = (None, None) if wave_k is None else (wave_k["k"], wave_k["celerity_error_pct"])
     sensors = []
     for q in scene.probes:
         if q.kind != PRESSURE or q.name not in windows or q.x not in a1_at:
