@@ -22,6 +22,7 @@ Matplotlib is imported only by the plotting functions (Agg backend).
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
@@ -207,16 +208,24 @@ def finite_rows(t, values) -> int:
 RUN_ENTRY = "wavegym.run"
 
 
+@functools.lru_cache(maxsize=1)
+def _run_sources() -> str:
+    """The hash of the sources this process runs, taken once (at its first summary, as its run starts): a
+    run's later summaries name what it imported, not what the files became since."""
+    from .fingerprint import source_fingerprint
+
+    return source_fingerprint(RUN_ENTRY)
+
+
 def versions() -> dict:
     """Versions of what produced the numbers (numba read from its metadata, not imported), and
     ``sources``: the hash of the wavegym sources a run's numbers come from."""
     from importlib import metadata
 
     from . import __version__
-    from .fingerprint import source_fingerprint
 
     out = {"wavegym": __version__, "numpy": np.__version__, "python": platform.python_version(),
-           "platform": platform.platform(), "sources": source_fingerprint(RUN_ENTRY)}
+           "platform": platform.platform(), "sources": _run_sources()}
     try:
         out["numba"] = metadata.version("numba")
     except metadata.PackageNotFoundError:
