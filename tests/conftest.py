@@ -3,18 +3,28 @@ directory for the whole session, so nothing in the user's home is read or writte
 number a test checks depends on what an earlier run left behind; the throughput a run measures
 for the next plan's cost is removed before every test.
 
-Not isolated: Numba's compiled kernels (``cache=True``), which live in the package's
-``__pycache__`` folders.  They are keyed by the source files and the machine, so they
-change how long a run takes to start, never what it computes; a fresh clone compiles
-everything once (most of the default run's first minutes)."""
+Numba's compiled kernels too: ``NUMBA_CACHE_DIR`` points into a folder the session's workers
+share, so a run of the suite compiles the solver from nothing (the kernels a user's runs keep in
+the package's ``__pycache__`` are neither read nor written).  The solver is compiled once, by
+``compile_solver.py`` started here, while the tests that need no solver run (see that file).
+
+Each test process runs Numba's parallel loops on one thread: the suite runs a worker per core, and
+a worker's second thread would take a core another worker is using (the solver's numbers do not
+depend on its thread count: docs/notes/reproducibility.md).  A test of the solver's team of threads
+asks for two with the ``two_threads`` fixture."""
 from __future__ import annotations
 
 import os
 import shutil
 import signal
+import subprocess
+import sys
 import tempfile
+from pathlib import Path
 
 import pytest
+
+import compile_solver
 
 #: the variables pointed into the session's folder: wavegym's cache, and the XDG and
 #: matplotlib folders that libraries the tests load would otherwise create under ~
@@ -22,6 +32,8 @@ HERMETIC_VARIABLES = ("WAVEGYM_CACHE", "XDG_CACHE_HOME", "XDG_CONFIG_HOME", "MPL
 
 _saved: dict = {}
 _root = None
+#: the session's compile of the solver, in the session's first process only
+_compiling = None
 
 
 def pytest_configure(config):
@@ -32,6 +44,62 @@ def pytest_configure(config):
         folder = os.path.join(_root, name.lower())
         os.makedirs(folder)
         os.environ[name] = folder
+    if not os.environ.get(compile_solver.SESSION):
+        _start_compiling_the_solver()
+    _wait_for_the_solver_before_loading_its_kernels()
+    import numba
+
+    numba.set_num_threads(1)
+
+
+def _start_compiling_the_solver():
+    """The session's first process (pytest, or xdist's controller before it starts the workers): a
+    shared folder with the session's Numba cache, and the solver compiled into it in the background.
+    Every process below inherits both; a pytest run inside a test (one exists) starts no second one."""
+    global _compiling
+    for name in (compile_solver.SESSION, "NUMBA_CACHE_DIR"):
+        _saved[name] = os.environ.get(name)
+    shared = os.path.join(_root, "session")
+    os.makedirs(shared)
+    os.environ[compile_solver.SESSION] = shared
+    os.environ["NUMBA_CACHE_DIR"] = os.path.join(shared, "numba")
+    here = Path(__file__).resolve().parent
+    env = dict(os.environ, WAVEGYM_CACHE=os.path.join(shared, "compile_solver_cache"),
+               PYTHONPATH=os.pathsep.join([str(here.parent), os.environ.get("PYTHONPATH", "")]))
+    with open(os.path.join(shared, "compile_solver.log"), "wb") as log:
+        _compiling = subprocess.Popen([sys.executable, str(here / "compile_solver.py"),
+                                       os.path.join(shared, compile_solver.DONE_FILE)],
+                                      env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    with open(os.path.join(shared, compile_solver.PID_FILE), "w", encoding="ascii") as f:
+        f.write(str(_compiling.pid))
+
+
+def _wait_for_the_solver_before_loading_its_kernels():
+    """A solver kernel looked up in Numba's cache waits for the session's compile first, so a test that
+    starts while the solver is being compiled loads it when it is ready instead of compiling it again."""
+    from numba.core.caching import Cache
+
+    if getattr(Cache.load_overload, "waits_for_the_session", False):
+        return
+    load = Cache.load_overload
+
+    def load_overload(self, sig, target_context):
+        if getattr(getattr(self, "_py_func", None), "__module__", "").startswith("wavegym.sph."):
+            compile_solver.wait()
+        return load(self, sig, target_context)
+
+    load_overload.waits_for_the_session = True
+    Cache.load_overload = load_overload
+
+
+@pytest.fixture
+def two_threads():
+    """Numba's parallel loops on two threads for one test (on a machine that has them), then one again."""
+    import numba
+
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    yield numba.get_num_threads()
+    numba.set_num_threads(1)
 
 
 @pytest.fixture(autouse=True)
@@ -54,6 +122,9 @@ def _sigint_raises_keyboardinterrupt():
 
 
 def pytest_unconfigure(config):
+    if _compiling is not None and _compiling.poll() is None:
+        _compiling.kill()  # a short session (one test) need not wait for it
+        _compiling.wait()
     for name, value in _saved.items():
         if value is None:
             os.environ.pop(name, None)

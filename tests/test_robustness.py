@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import compile_solver
 import wavegym  # noqa: F401  (registers WaveTank-v0)
 from fault_injection import kill_self, linear_model_that
 from wavegym import cli
@@ -37,7 +38,9 @@ def run_cli(capsys, *argv):
 
 
 def python(code: str, timeout: float = 600, env=None, cwd=None) -> subprocess.CompletedProcess:
-    """Run ``code`` in a fresh interpreter with this checkout first on the path."""
+    """Run ``code`` in a fresh interpreter with this checkout first on the path, once the session's solver
+    is compiled (the interpreter loads it from the session's cache)."""
+    compile_solver.wait()
     full = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
             **(env or {})}
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,

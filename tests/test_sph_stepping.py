@@ -248,7 +248,7 @@ def test_the_neighbour_list_never_misses_a_pair_over_a_moving_run():
 
 
 @pytest.mark.parametrize("velocity_filter", [0.0, 60.0])
-def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch, velocity_filter):
+def test_the_neighbour_list_leaves_the_run_where_the_cells_leave_it(monkeypatch, velocity_filter, two_threads):
     """One call, a call per step, storage grown at every build that needs more (no room to
     spare), and with a team of threads or without one give the same particles to the last bit;
     the cells searched after every sort give them to round-off.  With the velocity filter the same

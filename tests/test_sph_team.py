@@ -75,7 +75,7 @@ def _counts(seed=0):
 
 
 @pytest.mark.parametrize("extra", [0, 2])
-def test_every_task_of_every_round_runs_once(extra):
+def test_every_task_of_every_round_runs_once(extra, two_threads):
     members = nb.get_num_threads() + extra
     counts = _counts()
     counts[0] = 69
