@@ -30,6 +30,21 @@ import compile_solver
 #: matplotlib folders that libraries the tests load would otherwise create under ~
 HERMETIC_VARIABLES = ("WAVEGYM_CACHE", "XDG_CACHE_HOME", "XDG_CONFIG_HOME", "MPLCONFIGDIR")
 
+#: the modules that never run the compiled solver, longest first: xdist's workers take them first,
+#: while the solver is compiled, then the rest of the modules as collected.  The order changes only
+#: when a test runs (a module that turns out to need the solver waits for the compile, and may run
+#: anywhere in the list)
+SOLVER_FREE_FIRST = ("test_agents", "test_tasks", "test_table5_auto", "test_kinematics", "test_reflecting",
+                     "test_packaging", "test_linear", "test_presets", "test_sph_backends", "test_calibration",
+                     "test_outputs", "test_analysis", "test_obstacle_tiers", "test_plan", "test_scene",
+                     "test_layers", "test_theory", "test_motion", "test_records", "test_docs_figures",
+                     "test_throughput", "test_numerics")
+#: then the modules that run the solver longest, so that no long one is left to run alone at the end
+SOLVER_LONGEST_FIRST = ("test_validation", "test_robustness", "test_sph_physics", "test_decay", "test_gpu_parity",
+                        "test_coupled", "test_sph_cache", "test_sph_failure", "test_env", "test_replay")
+#: how much lower the tests' scheduling priority is than the solver's compile, which they wait for
+TESTS_NICER = 5
+
 _saved: dict = {}
 _root = None
 #: the session's compile of the solver, in the session's first process only
@@ -44,12 +59,22 @@ def pytest_configure(config):
         folder = os.path.join(_root, name.lower())
         os.makedirs(folder)
         os.environ[name] = folder
+    if getattr(config.option, "loadscopereorder", False):
+        config.option.loadscopereorder = False
     if not os.environ.get(compile_solver.SESSION):
         _start_compiling_the_solver()
     _wait_for_the_solver_before_loading_its_kernels()
     import numba
 
     numba.set_num_threads(1)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The solver-free modules first, then the longest of the others, then the rest; and xdist told to keep this order (by
+    default it hands out the modules with the most tests first)."""
+    first = {name: i for i, name in enumerate(SOLVER_FREE_FIRST + SOLVER_LONGEST_FIRST)}
+    rank = {item: first.get(item.module.__name__ if item.module else "", len(first)) for item in items}
+    items.sort(key=rank.__getitem__)  # stable: the collected order otherwise
 
 
 def _start_compiling_the_solver():
@@ -72,6 +97,10 @@ def _start_compiling_the_solver():
                                       env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     with open(os.path.join(shared, compile_solver.PID_FILE), "w", encoding="ascii") as f:
         f.write(str(_compiling.pid))
+    try:  # the tests (and xdist's workers, started after this) yield the cores to the compile
+        os.nice(TESTS_NICER)
+    except OSError:
+        pass
 
 
 def _wait_for_the_solver_before_loading_its_kernels():

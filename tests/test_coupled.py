@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import compile_solver
 from wavegym import theory
 from wavegym.errors import SceneError
 from wavegym.plan import build_model, plan
@@ -495,6 +496,7 @@ print(len(ids), float(np.max(np.abs(out[0] - out[1]))), float(np.max(np.abs(out[
 """
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    compile_solver.wait()
     r = subprocess.run([sys.executable, "-c", code], env=env, cwd=str(ROOT), capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]

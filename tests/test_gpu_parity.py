@@ -294,6 +294,9 @@ def _ptx_main(path):
 
 
 def _run_subprocess(tmp_path_factory, n_sym, n_filter=0):
+    import compile_solver
+
+    compile_solver.wait()  # the CPU run it compares with loads the session's kernels
     path = tmp_path_factory.mktemp("cudasim") / "parity.npz"
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if os.environ.get("WAVEGYM_PARITY_DEVICE") == "gpu":  # benchmarks/gpu_bench.sh: the real device

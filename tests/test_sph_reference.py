@@ -243,6 +243,9 @@ def test_cuda_kernels_match_all_pairs(cases, tmp_path):
     np.savez(inp, **data)
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
                NUMBA_ENABLE_CUDASIM="1")
+    import compile_solver
+
+    compile_solver.wait()
     r = subprocess.run([sys.executable, __file__, str(inp), str(out)], env=env, cwd=str(ROOT),
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, f"CUDA-simulator subprocess failed:\n{r.stdout[-3000:]}\n{r.stderr[-6000:]}"
