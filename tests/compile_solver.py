@@ -20,7 +20,7 @@ import time
 #: the session's shared folder, set by the session's first process and inherited by its workers and
 #: by every interpreter a test starts
 SESSION = "WAVEGYM_TEST_SESSION"
-#: in the session's folder: the script's process id, then its exit status once it has finished
+#: in the session's folder: the script's process id, then its exit status and duration once it has finished
 PID_FILE, DONE_FILE = "compile_solver.pid", "compile_solver.done"
 #: the longest a test waits for the script (a hung compile must not hang the suite)
 WAIT_AT_MOST = 900.0
@@ -54,7 +54,18 @@ def wait() -> None:
         time.sleep(0.1)
 
 
+def seconds(done: str):
+    """How long the script took, if it finished well."""
+    try:
+        with open(done, encoding="ascii") as f:
+            status, took = f.read().split()
+    except (OSError, ValueError):
+        return None
+    return float(took) if status == "0" else None
+
+
 def main(done: str) -> int:
+    start = time.monotonic()
     import numba
     import numpy as np
     import gymnasium as gym
@@ -76,7 +87,7 @@ def main(done: str) -> int:
         status = 0
     finally:
         with open(done + ".part", "w", encoding="ascii") as f:
-            f.write(str(status))
+            f.write(f"{status} {time.monotonic() - start:.1f}")
         os.replace(done + ".part", done)
     return status
 

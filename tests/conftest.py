@@ -30,6 +30,10 @@ import compile_solver
 #: matplotlib folders that libraries the tests load would otherwise create under ~
 HERMETIC_VARIABLES = ("WAVEGYM_CACHE", "XDG_CACHE_HOME", "XDG_CONFIG_HOME", "MPLCONFIGDIR")
 
+#: the math libraries' own thread pools (torch's, OpenBLAS's) on one thread in every process of the
+#: session, as Numba's: a pool of two on each of two workers spins on the core the other is using
+ONE_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
 #: the modules that never run the compiled solver, longest first: xdist's workers take them first,
 #: while the solver is compiled, then the rest of the modules as collected.  The order changes only
 #: when a test runs (a module that turns out to need the solver waits for the compile, and may run
@@ -82,8 +86,10 @@ def _start_compiling_the_solver():
     shared folder with the session's Numba cache, and the solver compiled into it in the background.
     Every process below inherits both; a pytest run inside a test (one exists) starts no second one."""
     global _compiling
-    for name in (compile_solver.SESSION, "NUMBA_CACHE_DIR"):
+    for name in (compile_solver.SESSION, "NUMBA_CACHE_DIR") + ONE_THREAD_VARIABLES:
         _saved[name] = os.environ.get(name)
+    for name in ONE_THREAD_VARIABLES:
+        os.environ[name] = "1"
     shared = os.path.join(_root, "session")
     os.makedirs(shared)
     os.environ[compile_solver.SESSION] = shared
@@ -148,6 +154,16 @@ def _sigint_raises_keyboardinterrupt():
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
     signal.signal(signal.SIGINT, previous)
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How long the session's compile of the solver took (it is part of every run of the suite)."""
+    if _compiling is None:
+        return
+    took = compile_solver.seconds(os.path.join(os.environ[compile_solver.SESSION], compile_solver.DONE_FILE))
+    if took is not None:
+        terminalreporter.write_line(f"the CPU solver compiled once for the session, in {took:.0f} s "
+                                    "(tests/compile_solver.py)")
 
 
 def pytest_unconfigure(config):

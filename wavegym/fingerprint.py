@@ -31,11 +31,26 @@ def _module_file(name: str, root: Path) -> Optional[Path]:
     return None
 
 
-def _imported(name: str, path: Path) -> set[str]:
+#: (package, source bytes) -> the package modules that source imports: a file is parsed again only
+#: when its bytes change (a fingerprint reads every file it hashes; parsing them is most of its cost)
+_IMPORTS: dict[tuple[str, bytes], frozenset[str]] = {}
+
+
+def _imported(name: str, path: Path) -> frozenset[str]:
     """Names of the package's modules (and candidates: ``from m import x`` may name a submodule) ``path`` imports."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    source = path.read_bytes()
+    key = (package, source)
+    if key not in _IMPORTS:
+        if len(_IMPORTS) >= 1024:
+            _IMPORTS.clear()
+        _IMPORTS[key] = _parse_imports(package, source, path)
+    return _IMPORTS[key]
+
+
+def _parse_imports(package: str, source: bytes, path: Path) -> frozenset[str]:
     found = set()
-    for node in ast.walk(ast.parse(path.read_bytes(), filename=str(path))):
+    for node in ast.walk(ast.parse(source, filename=str(path))):
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -47,7 +62,7 @@ def _imported(name: str, path: Path) -> set[str]:
                 module = node.module or ""
             found.add(module)
             found.update(f"{module}.{a.name}" for a in node.names)
-    return {m for m in found if m == PACKAGE or m.startswith(PACKAGE + ".")}
+    return frozenset(m for m in found if m == PACKAGE or m.startswith(PACKAGE + "."))
 
 
 def source_modules(*entries: str, root: Optional[Path] = None) -> dict[str, Path]:
