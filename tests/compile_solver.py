@@ -6,8 +6,9 @@ same time, side by side on the same cores.  Instead conftest.py points ``NUMBA_C
 session's folder and starts this file as a script, which runs the kernels' usual entry points on the
 tiny tank (the step loop on one thread and in a team of two, through the run engine and through the
 env).  Meanwhile the tests that need no solver run; a test that loads a solver kernel from the cache
-first waits for the script (:func:`wait`), so it loads what the script compiled instead of compiling
-it again.  Only the time a test starts changes: a kernel the script did not compile is compiled by the
+first waits for the script's first part, the solver on one thread (:func:`wait`), and for the whole
+script if the kernel is not there yet (the team of two threads'), so it loads what the script
+compiled instead of compiling it again.  Only the time a test starts changes: a kernel the script did not compile is compiled by the
 test as before.
 """
 from __future__ import annotations
@@ -20,8 +21,10 @@ import time
 #: the session's shared folder, set by the session's first process and inherited by its workers and
 #: by every interpreter a test starts
 SESSION = "WAVEGYM_TEST_SESSION"
-#: in the session's folder: the script's process id, then its exit status and duration once it has finished
-PID_FILE, DONE_FILE = "compile_solver.pid", "compile_solver.done"
+#: in the session's folder: the script's process id; the mark that the solver on one thread is compiled
+#: (what most tests run: conftest.py gives each test process one thread); then the script's exit status
+#: and duration once it has finished (the team of two threads compiled too)
+PID_FILE, ONE_THREAD_FILE, DONE_FILE = "compile_solver.pid", "compile_solver.one_thread", "compile_solver.done"
 #: the longest a test waits for the script (a hung compile must not hang the suite)
 WAIT_AT_MOST = 900.0
 
@@ -36,12 +39,13 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def wait() -> None:
-    """Return once the session's script has finished (or died, or been waited for WAIT_AT_MOST)."""
+def wait(mark: str = DONE_FILE) -> None:
+    """Return once the session's script has written ``mark`` (by default: has finished), or has died,
+    or has been waited for WAIT_AT_MOST."""
     folder = os.environ.get(SESSION)
     if not folder:
         return
-    done, pid_file = os.path.join(folder, DONE_FILE), os.path.join(folder, PID_FILE)
+    done, pid_file = os.path.join(folder, mark), os.path.join(folder, PID_FILE)
     start = time.monotonic()
     while not os.path.exists(done) and time.monotonic() - start < WAIT_AT_MOST:
         try:
@@ -84,12 +88,18 @@ def main(done: str) -> int:
                 env.reset(seed=0)
                 env.step(np.zeros(1, np.float32))
                 env.close()
+                if threads == 1:
+                    _mark(os.path.join(os.path.dirname(done), ONE_THREAD_FILE), "0")
         status = 0
     finally:
-        with open(done + ".part", "w", encoding="ascii") as f:
-            f.write(f"{status} {time.monotonic() - start:.1f}")
-        os.replace(done + ".part", done)
+        _mark(done, f"{status} {time.monotonic() - start:.1f}")
     return status
+
+
+def _mark(path: str, text: str) -> None:
+    with open(path + ".part", "w", encoding="ascii") as f:
+        f.write(text)
+    os.replace(path + ".part", path)
 
 
 if __name__ == "__main__":

@@ -119,9 +119,14 @@ def _wait_for_the_solver_before_loading_its_kernels():
     load = Cache.load_overload
 
     def load_overload(self, sig, target_context):
-        if getattr(getattr(self, "_py_func", None), "__module__", "").startswith("wavegym.sph."):
+        if not getattr(getattr(self, "_py_func", None), "__module__", "").startswith("wavegym.sph."):
+            return load(self, sig, target_context)
+        compile_solver.wait(compile_solver.ONE_THREAD_FILE)
+        compiled = load(self, sig, target_context)
+        if compiled is None:  # not in the script's first part
             compile_solver.wait()
-        return load(self, sig, target_context)
+            compiled = load(self, sig, target_context)
+        return compiled
 
     load_overload.waits_for_the_session = True
     Cache.load_overload = load_overload
