@@ -296,9 +296,12 @@ def _ptx_main(path):
 def _run_subprocess(tmp_path_factory, n_sym, n_filter=0):
     import compile_solver
 
-    compile_solver.wait()  # the CPU run it compares with loads the session's kernels
+    # the CPU run it compares with runs on one thread (its numbers do not depend on the count) and loads
+    # the session's kernels
+    compile_solver.wait(compile_solver.ONE_THREAD_FILE)
     path = tmp_path_factory.mktemp("cudasim") / "parity.npz"
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               NUMBA_NUM_THREADS="1")
     if os.environ.get("WAVEGYM_PARITY_DEVICE") == "gpu":  # benchmarks/gpu_bench.sh: the real device
         env.pop("NUMBA_ENABLE_CUDASIM", None)
     else:
