@@ -30,6 +30,8 @@ WAIT_AT_MOST = 900.0
 
 
 def _alive(pid: int) -> bool:
+    if sys.platform == "win32":  # os.kill(pid, 0) is not a probe there: rely on the mark and WAIT_AT_MOST
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

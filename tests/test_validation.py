@@ -368,6 +368,7 @@ def _tiny_variant(tmp_path, name, box: bool):
     return path
 
 
+@pytest.mark.slow  # two SPH runs, 51 CPU-s: the default run's longest test (docs/notes/test-suite-time.md)
 def test_obstacle_sharpens_and_pitches_the_wave_over_the_box(tmp_path, capsys):
     """SPH over a submerged box (5 cm of water over it in 10 cm): at the box the crest
     sharpens (skewness and crest/trough up) and the wave pitches forward (asymmetry
@@ -397,6 +398,30 @@ def test_obstacle_sharpens_and_pitches_the_wave_over_the_box(tmp_path, capsys):
     assert "nothing/summary.json: missing" in capsys.readouterr().err
     with pytest.raises(ValueError, match="gauge.*p_bottom"):
         compare(runs["box"], runs["flat"], ["p_bottom"])
+
+
+def test_validate_obstacle_compares_two_runs_gauge_by_gauge_and_names_a_folder_that_is_not_one(tmp_path, capsys):
+    """`wavegym validate obstacle` on two linear runs of the same flat tank (the SPH pair with a box is the slow
+    test above): every shape measure of one equals the other's, the table's height ratio is 1.00, and a folder
+    that is not a finished run is named with exit 2."""
+    from wavegym.validation.obstacle import compare
+
+    runs = [tmp_path / tag for tag in ("a", "b")]
+    for run in runs:
+        assert main(["run", str(_tiny_variant(tmp_path, "tiny_flat", False)), "--model", "linear", "--out", str(run),
+                     "--no-plot", "-q"]) == 0
+    assert main(["validate", "obstacle", str(runs[0]), str(runs[1]), "--out", str(tmp_path)]) == 0
+    rows = {r["probe"]: r for r in compare(*runs)}
+    assert sorted(rows) == ["eta", "eta_box"]
+    for r in rows.values():
+        assert r["height_box"] == r["height_flat"] > 0.015  # the linear tier's Biesel height, 17.5 mm
+        assert r["skewness_box"] == r["skewness_flat"] and abs(r["skewness_flat"]) < 0.05  # linear: symmetric
+    assert "| eta_box | 1.05 |" in (tmp_path / "obstacle.md").read_text(encoding="utf-8")
+    capsys.readouterr()
+    assert main(["validate", "obstacle", str(tmp_path / "nothing"), str(runs[1])]) == 2
+    assert "nothing/summary.json: missing" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="gauge.*p_bottom"):
+        compare(*runs, ["p_bottom"])
 
 
 def test_tier_map_rows_agree_with_the_planner_and_theory(linear_steady, tmp_path):
