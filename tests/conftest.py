@@ -74,8 +74,8 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    """The solver-free modules first, then the longest of the others, then the rest; and xdist told to keep this order (by
-    default it hands out the modules with the most tests first)."""
+    """The solver-free modules first, then the longest of the others, then the rest; and xdist told to
+    keep this order (by default it hands out the modules with the most tests first)."""
     first = {name: i for i, name in enumerate(SOLVER_FREE_FIRST + SOLVER_LONGEST_FIRST)}
     rank = {item: first.get(item.module.__name__ if item.module else "", len(first)) for item in items}
     items.sort(key=rank.__getitem__)  # stable: the collected order otherwise
@@ -111,12 +111,16 @@ def _start_compiling_the_solver():
 
 def _wait_for_the_solver_before_loading_its_kernels():
     """A solver kernel looked up in Numba's cache waits for the session's compile first, so a test that
-    starts while the solver is being compiled loads it when it is ready instead of compiling it again."""
-    from numba.core.caching import Cache
-
-    if getattr(Cache.load_overload, "waits_for_the_session", False):
+    starts while the solver is being compiled loads it when it is ready instead of compiling it again.
+    (Numba's cache lookup, ``Cache.load_overload``, is internal: without it a test compiles what it needs
+    itself, which changes only how long the suite takes.)"""
+    try:
+        from numba.core.caching import Cache
+    except ImportError:
         return
-    load = Cache.load_overload
+    load = getattr(Cache, "load_overload", None)
+    if load is None or getattr(load, "waits_for_the_session", False):
+        return
 
     def load_overload(self, sig, target_context):
         if not getattr(getattr(self, "_py_func", None), "__module__", "").startswith("wavegym.sph."):
