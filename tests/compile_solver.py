@@ -8,8 +8,8 @@ tiny tank (the step loop on one thread and in a team of two, through the run eng
 env).  Meanwhile the tests that need no solver run; a test that loads a solver kernel from the cache
 first waits for the script's first part, the solver on one thread (:func:`wait`), and for the whole
 script if the kernel is not there yet (the team of two threads'), so it loads what the script
-compiled instead of compiling it again.  Only the time a test starts changes: a kernel the script did not compile is compiled by the
-test as before.
+compiled instead of compiling it again.  Only the time a test starts changes: a kernel the script
+did not compile is compiled by the test as before.
 """
 from __future__ import annotations
 

@@ -63,6 +63,9 @@ def pytest_configure(config):
         folder = os.path.join(_root, name.lower())
         os.makedirs(folder)
         os.environ[name] = folder
+    missing = [m for m in SOLVER_FREE_FIRST + SOLVER_LONGEST_FIRST if not (Path(__file__).parent / f"{m}.py").is_file()]
+    if missing:  # a renamed module would silently lose its place in the schedule
+        raise pytest.UsageError(f"tests/conftest.py schedules {', '.join(missing)}, not in tests/")
     if getattr(config.option, "loadscopereorder", False):
         config.option.loadscopereorder = False
     if not os.environ.get(compile_solver.SESSION):
