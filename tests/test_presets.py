@@ -195,8 +195,7 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
     """Every committed run of docs/validation/heldout (scenes no model was fitted on, run as planned): the
     measured height at each gauge within two rms of the fit where the model's runs cover the scene, and
     within the uncertainty quoted outside them; the user's first scene at least 95 % of linear at both
-    gauges and within 2 % of the prediction, its bed sensor within 5 % of its own wave; the deep scene's bed
-    sensor, planned for, within 5 % too."""
+    gauges and within 2 % of the prediction; every bed sensor within 5 % of its own wave but the steep scene's."""
     from wavegym.validation import heldout
 
     records = Path(__file__).resolve().parent.parent / "docs" / "validation" / "heldout"
@@ -214,12 +213,13 @@ def test_the_committed_held_out_runs_meet_the_uncertainty_the_plan_quotes():
         if r["scene"] == "user_T1.5_h0.6":
             assert r["dp"] >= 0.015 and all(g["measured"] >= 0.95 for g in r["gauges"])
             assert all(abs(g["measured"] - g["predicted"]) <= 0.02 for g in r["gauges"])
-            # its bed sensor within 5 % of what its own gauge's wave implies (measured 0.969)
-            assert all(abs(sensor["ratio"] - 1.0) < 0.05 for sensor in r["sensors"]), r["sensors"]
         if r["scene"] == "deep_T0.7_h0.35":
             # planned for its bed sensor (L/dp >= 75): within 5 % of its own wave (0.967; 0.874 at L/dp 48)
             assert r["dp"] <= 0.765 / planmod.DEEP_SENSOR_WAVELENGTH_PER_DP
-            assert all(abs(sensor["ratio"] - 1.0) < 0.05 for sensor in r["sensors"]), r["sensors"]
+        if r["scene"] != "steep_T1.2_h0.5":
+            # every bed sensor within 5 % of its own wave (deep 0.967, far 0.985, shallow 1.005, user 0.969) but
+            # the steep scene's (0.942, no cause found yet: docs/notes/bed-sensor-standoff.md)
+            assert all(abs(sensor["ratio"] - 1.0) < 0.05 for sensor in r["sensors"]), (r["scene"], r["sensors"])
     assert seen >= 8
 
 
