@@ -143,6 +143,26 @@ def test_viscous_prediction_is_4_pi_nu_k_over_cg_for_small_losses():
     assert 5.0 < lo["viscous_decay_per_wavelength_pct"] < hi["viscous_decay_per_wavelength_pct"] < 14.0
 
 
+def test_the_training_scene_keeps_the_numerics_its_decay_was_measured_with():
+    """The numerics the slow test below measured on the training scene's wave (1.6 % per wavelength): coefsound
+    14, alpha 0, laminar nu 1e-6, coefh 1.5 settled at 1.2, the velocity filter at 30/s.  Their viscosity alone
+    predicts 0.006 % per wavelength at dp 30 mm; the solver's defaults (alpha 0.01, coefsound 20) 12.6 %."""
+    from wavegym.scene import load_scene
+
+    n = load_scene("training").numerics
+    numerics = {k: n.value(k) for k in ("coefsound", "alpha", "laminar_nu", "coefh", "settle_coefh",
+                                           "velocity_filter")}
+    assert numerics == {"coefsound": 14.0, "alpha": 0.0, "laminar_nu": 1e-6, "coefh": 1.5, "settle_coefh": 1.2,
+                        "velocity_filter": 30.0}
+    case = D.training_case()
+    lay = D.layout(case, 3, 3)
+    ours = D.viscous_prediction(case, D.sph_config(case, 0.03, lay, numerics))
+    defaults = D.viscous_prediction(case, D.sph_config(case, 0.03, lay, {"alpha": 0.01, "coefsound": 20.0}))
+    assert ours["viscous_decay_per_wavelength_pct"] == pytest.approx(0.00619, rel=0.01)
+    assert defaults["viscous_decay_per_wavelength_pct"] == pytest.approx(12.64, rel=0.01)
+
+
+@pytest.mark.slow  # one SPH run of 12.7 s over three wavelengths, ~40 CPU-s (docs/notes/test-suite-time.md)
 def test_training_numerics_carry_the_wave_further_than_the_solver_defaults():
     """The training scene's numerics (coefsound 14, alpha 0, laminar nu 1e-6, coefh 1.5 settled at 1.2, the
     velocity filter at 30/s) on its wave at coarse dp (30 mm, depth/dp 10, gauges at 1-3 L, one run of
