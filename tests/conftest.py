@@ -169,13 +169,23 @@ def _sigint_raises_keyboardinterrupt():
 
 
 def pytest_terminal_summary(terminalreporter):
-    """How long the session's compile of the solver took (it is part of every run of the suite)."""
+    """How long the session's compile of the solver took (it is part of every run of the suite), or, if it
+    failed, the end of its log (the session's folder is removed when the run ends)."""
     if _compiling is None:
         return
-    took = compile_solver.seconds(os.path.join(os.environ[compile_solver.SESSION], compile_solver.DONE_FILE))
+    shared = os.environ[compile_solver.SESSION]
+    done = os.path.join(shared, compile_solver.DONE_FILE)
+    took = compile_solver.seconds(done)
     if took is not None:
         terminalreporter.write_line(f"the CPU solver compiled once for the session, in {took:.0f} s "
                                     "(tests/compile_solver.py)")
+    elif os.path.exists(done) or _compiling.poll() not in (None, 0):
+        with open(os.path.join(shared, "compile_solver.log"), encoding="utf-8", errors="replace") as f:
+            tail = f.read().splitlines()[-20:]
+        terminalreporter.write_line("the session's compile of the solver failed (tests/compile_solver.py); "
+                                    "each test compiled what it needed. Its log ends:")
+        for line in tail:
+            terminalreporter.write_line("  " + line)
 
 
 def pytest_unconfigure(config):
