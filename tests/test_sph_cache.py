@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import wavegym
-from wavegym.fingerprint import source_fingerprint, source_modules
+from wavegym.fingerprint import BOOKKEEPING, source_fingerprint, source_modules
 from wavegym.validation.cache import TIER_ENTRIES
 
 PKG = Path(wavegym.__file__).resolve().parent
@@ -44,8 +44,8 @@ def test_the_sph_sources_are_found_by_their_imports():
 
 def test_editing_any_solver_module_changes_both_keys(copy):
     """The settled-state key and the SPH validation key change with every module they
-    depend on -- sph/stages.py (the integrators) among them."""
-    modules = source_modules(SPH_ENTRY, root=copy)
+    depend on -- sph/stages.py (the integrators) among them -- but the bookkeeping ones."""
+    modules = {name: path for name, path in source_modules(SPH_ENTRY, root=copy).items() if name not in BOOKKEEPING}
     assert "wavegym.sph.stages" in modules
     seen_settle, seen_valid = {source_fingerprint(SPH_ENTRY, root=copy)}, {
         source_fingerprint(*TIER_ENTRIES["sph"], root=copy)}
@@ -75,6 +75,28 @@ def test_an_unrelated_module_leaves_the_sph_key(copy):
     for rel in ("env/wave_tank.py", "cli.py", "replay.py", "validation/table5.py"):
         _edit(copy / rel)
     assert source_fingerprint(SPH_ENTRY, root=copy) == before
+
+
+def test_a_bookkeeping_edit_leaves_every_key_and_an_import_it_adds_does_not(copy):
+    """An edit of a module that holds no step of a computation (where files go, how they are written,
+    the exception types) keeps the records of the run engine, the SPH tank and the validation tiers; a
+    computing module it comes to import is hashed like any other."""
+    from wavegym.outputs import RUN_ENTRY
+
+    entries = (RUN_ENTRY, SPH_ENTRY, *TIER_ENTRIES["sph"])
+    keys = lambda: [source_fingerprint(e, root=copy) for e in entries]
+    before = keys()
+    assert BOOKKEEPING <= set(source_modules(RUN_ENTRY, root=copy))
+    for name in sorted(BOOKKEEPING):
+        _edit(copy.joinpath(*name.split(".")[1:]).with_suffix(".py"), "\n# where the cache lives, reworded\n")
+    assert keys() == before
+    (copy / "damping.py").write_text("RATE = 1.0\n", encoding="utf-8")
+    _edit(copy / "errors.py", "\nfrom .damping import RATE\n")
+    assert "wavegym.damping" in source_modules(SPH_ENTRY, root=copy)
+    after = keys()
+    assert all(a != b for a, b in zip(after, before))
+    _edit(copy / "damping.py", "RATE = 2.0\n")
+    assert all(a != b for a, b in zip(keys(), after))
 
 
 def test_a_module_imported_inside_a_function_is_found(copy):

@@ -6,7 +6,9 @@ reachable from them through ``import`` statements -- at module level or inside
 functions, read from the source with :mod:`ast`, transitively, with the
 packages whose ``__init__`` runs on the way -- is hashed byte for byte with
 the package version.  A change to any of them makes a new key; a module that
-nothing on the way imports (the environment, for the SPH tank) leaves it alone.
+nothing on the way imports (the environment, for the SPH tank) leaves it alone,
+and so does an edit of the few modules in :data:`BOOKKEEPING`, which hold no
+step of any computation (their imports are still followed).
 """
 from __future__ import annotations
 
@@ -19,6 +21,12 @@ from . import __version__
 
 PACKAGE = __name__.partition(".")[0]
 _ROOT = Path(__file__).resolve().parent
+
+#: modules that cannot change a computed number, so their bytes are not hashed: this one, where the cache
+#: folder is, how a file is written whole, when signals are delivered, the exception types and exit
+#: statuses, and the benchmark's throughput file (the planner's costs, never its dp or a result)
+BOOKKEEPING = frozenset(f"{PACKAGE}.{m}" for m in ("fingerprint", "cachedir", "files", "interrupts", "errors",
+                                                    "throughput"))
 
 
 def _module_file(name: str, root: Path) -> Optional[Path]:
@@ -91,9 +99,10 @@ def source_modules(*entries: str, root: Optional[Path] = None) -> dict[str, Path
 
 def source_fingerprint(*entries: str, root: Optional[Path] = None, salt: str = "") -> str:
     """Hash (16 hex digits) of the package version, ``salt`` and the bytes of every
-    module :func:`source_modules` finds from ``entries``."""
+    module :func:`source_modules` finds from ``entries`` but the :data:`BOOKKEEPING` ones."""
     h = hashlib.sha256(f"{PACKAGE} {__version__} {salt}".encode())
     for name, path in source_modules(*entries, root=root).items():
         h.update(name.encode() + b"\0")
-        h.update(path.read_bytes() + b"\0")
+        if name not in BOOKKEEPING:
+            h.update(path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
