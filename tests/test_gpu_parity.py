@@ -238,7 +238,7 @@ def _kernel_signatures():
     G = typeof(Grid(a(np.int32), 0.0, 0.0, 1.0, 1, 1, 2))
     C = typeof(Constants(1.0, 1.0, 1.0, 1000.0, 20.0, 1.0, 7.0, 0.01, 0.1, 2, 9.81))
     S = typeof(Step(*(0.0 for _ in range(6))))
-    Vf = typeof(VelocityFilter(*(a(np.float64) for _ in range(6)), 10.0, 1e-3))
+    Vf = typeof(VelocityFilter(*(a(np.float64) for _ in range(8)), 10.0, 1e-3))
     return {
         "_fill_i32": (I4, i8),
         "_reset_flags": (F8, i8, i8),

@@ -1,9 +1,10 @@
-"""The velocity filter (``velocity_filter``): v -= eps R(R(v)), R(v) a particle's weighted linear
-least-squares fit of its fluid neighbours' velocities less its own.
+"""The velocity filter (``velocity_filter``): v -= eps R(R(v)), R(v) a particle's weighted
+least-squares fit of its fluid neighbours' velocities (by 1, x, z, x^2 - z^2, x z) less its own.
 
-Checked against a slow, obvious NumPy version of the same definition (the fit by ``lstsq``); a linear
-velocity field, at a free surface and beside a wall too, is left as it is; the finest mode of the
-packing loses nearly eps of itself a step while a wave-like mode keeps all but (kh)^4 of it.
+Checked against a slow, obvious NumPy version of the same definition (each fit a weighted least-squares
+solve); a linear velocity field, at a free surface and beside a wall too, is left as it is, and a
+wave's potential flow within eps (kh)^4 there; the finest mode of the packing loses nearly eps of
+itself a step while a wave-like mode keeps all but (kh)^4 of it.
 """
 import numpy as np
 import pytest
@@ -35,7 +36,8 @@ def _filtered(tank, u, w):
 
 
 def _reference(tank, u, w):
-    """The same filter by brute force: every pair, each fit a weighted lstsq of [1, dx, dz]."""
+    """The same filter by brute force: every pair, each fit a weighted least squares of
+    [1, dx, dz, dx^2 - dz^2, dx dz]."""
     s, C = tank.solver, tank.solver.constants
     x, z, rho = np.asarray(s.x), np.asarray(s.z), np.asarray(s.rho)
     fluid = np.asarray(s.kind) == FLUID
@@ -47,9 +49,10 @@ def _reference(tank, u, w):
         r = np.hypot(x - x[a], z - z[a])
         nb = np.flatnonzero(fluid & (r < 2 * C.h))
         wt = vol[nb] * np.array([wendland_w(q, 1 / C.h, C.alpha_d) for q in r[nb]])
-        A = np.column_stack([np.ones(nb.size), (x[nb] - x[a]) / C.h, (z[nb] - z[a]) / C.h])
+        dx, dz = (x[nb] - x[a]) / C.h, (z[nb] - z[a]) / C.h
+        A = np.column_stack([np.ones(nb.size), dx, dz, dx * dx - dz * dz, dx * dz])
         M = A.T @ (wt[:, None] * A)
-        if np.linalg.det(M) <= 0.05 * M[0, 0] * M[1, 1] * M[2, 2]:
+        if np.linalg.det(M[:3, :3]) <= 0.05 * M[0, 0] * M[1, 1] * M[2, 2]:
             continue
         fits[a] = (nb, wt, A, M)
         for k, v in enumerate((u, w)):
@@ -145,3 +148,22 @@ def test_the_filter_over_the_neighbour_list_is_the_filter_from_the_cells():
         np.testing.assert_allclose(s.u, ur, atol=1e-12)
         np.testing.assert_allclose(s.w, wr, atol=1e-12)
         assert not np.asarray(W.Fs.S).any() and not np.asarray(W.Fs.S2).any()
+
+
+@pytest.mark.parametrize("wavelength_dp", [40, 200])
+def test_a_waves_potential_flow_is_kept_at_the_surface_and_the_bed(wavelength_dp):
+    """A wave's flow is harmonic: u = cosh(kz) cos(kx), w = sinh(kz) sin(kx) over the bed z = 0.  The
+    fit's harmonic quadratics keep it within eps (kh)^4 everywhere, the rows the surface and the bed cut
+    included.  A plane alone left it O(eps (kh)^2) there, a push on the wave's own motion (at 200 dp per
+    wavelength 7 times the bound)."""
+    tank = _tank(depth=0.2, lattice_jitter=0.1, coefh=1.5)
+    s = tank.solver
+    x, z = np.asarray(s.x), np.asarray(s.z)
+    k = 2 * np.pi / (wavelength_dp * tank.config.dp)
+    u, w = np.cosh(k * z) * np.cos(k * x), np.sinh(k * z) * np.sin(k * x)
+    uf, wf, F = _filtered(tank, u, w)
+    fluid = np.asarray(s.kind) == FLUID
+    away = fluid & (x > 4 * tank.h) & (x < tank.config.length - 4 * tank.h) & (np.asarray(F.c0) != 0.0)
+    assert away.sum() >= 100
+    change = np.hypot(uf - u, wf - w)[away] / np.hypot(u, w)[away]
+    assert change.max() < EPS * (k * tank.h) ** 4, (change.max() / EPS, (k * tank.h) ** 4)

@@ -137,10 +137,12 @@ FIELDS: tuple[Field, ...] = (
     Field("laminar_nu", 0.0, "laminar kinematic viscosity (m^2/s) of the momentum equation (Lo & Shao), "
           "beside or instead of alpha; 0 switches it off", ge=0),
     # a viscosity damps a mode at nu k^2, so what takes the particle-scale motion down takes the wave's
-    # (kh)^2 of it; the filter's R(R(v)) goes as (kh)^4 (docs/notes/velocity-filter.md)
+    # (kh)^2 of it; the filter's R(R(v)) goes as (kh)^4, (kh)^3 where the surface or the bed cuts the
+    # support (docs/notes/velocity-filter.md, velocity-filter-surface.md)
     Field("velocity_filter", 0.0, "rate (1/s) at which a fourth-order velocity filter takes out the finest "
-          "mode of the packing: v -= rate dt R(R(v)) each step, R(v) a particle's linear least-squares fit "
-          "of its fluid neighbours' velocities less its own (exact for linear fields); 0 switches it off", ge=0),
+          "mode of the packing: v -= rate dt R(R(v)) each step, R(v) a particle's least-squares fit of its "
+          "fluid neighbours' velocities by 1, x, z, x^2 - z^2, x z less its own (exact for linear fields and "
+          "harmonic ones to second order: a wave's flow); 0 switches it off", ge=0),
     # still water settled at coefh 1.5 keeps moving 0.2 dp a second and more after the settle; settled
     # at 1.2 and run at 1.5 it moves 0.12-0.15 dp, and its pressures are within 2 % of hydrostatic
     # (docs/notes/training-numerics.md)

@@ -600,8 +600,8 @@ def filter_velocities(W, Q):
             Q.view(np.float64)[team.PAYLOAD] = eps
             drive_round(W, Q, team.open_round(Q, FILTER_APPLY_FINISH, chunks), chunks)
         else:
-            filter_listed(W.P, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate, eps), W.Fs, W.G,
-                          W.blocks, W.nblocks[0], W.N)
+            filter_listed(W.P, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.c3, F.c4, F.ru, F.rw, F.elapsed, F.rate, eps),
+                          W.Fs, W.G, W.blocks, W.nblocks[0], W.N)
         return
     if Q.shape[0]:
         chunks = n_chunks(W.P.x.shape[0])
@@ -609,7 +609,7 @@ def filter_velocities(W, Q):
         Q.view(np.float64)[team.PAYLOAD] = eps
         drive_round(W, Q, team.open_round(Q, FILTER_APPLY, chunks), chunks)
     else:
-        velocity_filter(W.P, W.G, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate, eps))
+        velocity_filter(W.P, W.G, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.c3, F.c4, F.ru, F.rw, F.elapsed, F.rate, eps))
 
 
 @jit
@@ -766,14 +766,14 @@ def team_task(W, Q, kind, k):
         F = W.Vf
         eps = Q.view(np.float64)[team.PAYLOAD]
         filter_apply_over(lo, hi, 1, W.P, W.G, W.C,
-                          VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate, eps))
+                          VelocityFilter(F.c0, F.c1, F.c2, F.c3, F.c4, F.ru, F.rw, F.elapsed, F.rate, eps))
     elif kind == FILTER_FIT_FINISH:
         filter_fit_finish_over(lo, hi, 1, W.P, W.C, W.Vf, W.Fs.S, W.Fs.S2)
     elif kind == FILTER_APPLY_FINISH:
         F = W.Vf
         eps = Q.view(np.float64)[team.PAYLOAD]
-        filter_apply_finish_over(lo, hi, 1, W.P, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.ru, F.rw, F.elapsed, F.rate,
-                                                                      eps), W.Fs.S, W.Fs.S2)
+        filter_apply_finish_over(lo, hi, 1, W.P, W.C, VelocityFilter(F.c0, F.c1, F.c2, F.c3, F.c4, F.ru, F.rw,
+                                                                      F.elapsed, F.rate, eps), W.Fs.S, W.Fs.S2)
     else:
         N = W.N
         pairs_listed_over(lo, hi, 1, W.P, W.G, W.cell, N.r_list2, N.start, N.pairs, 1 if kind == LIST_FILL else 0)

@@ -79,7 +79,8 @@ class Solver:
         #: the generation zone's target velocities by particle id (allocated by allocate_targets)
         self.u_target = self.w_target = None
         #: the velocity filter's scratch (set_velocity_filter; rate 0: the stage is not run)
-        self.vf_c0 = self.vf_c1 = self.vf_c2 = self.vf_ru = self.vf_rw = self._place(np.zeros(1), f8)
+        self.vf_c0 = self.vf_c1 = self.vf_c2 = self.vf_c3 = self.vf_c4 = self._place(np.zeros(1), f8)
+        self.vf_ru = self.vf_rw = self.vf_c0
         self.vf_elapsed = np.zeros(1)  # on the host: the loop's clock, not the particles'
         self.vf_rate = 0.0
         self._allocate(n, shape.ncx * shape.ncz)
@@ -99,13 +100,13 @@ class Solver:
         searches the cells every step (the CUDA twin) ignores it: the pairs are the same."""
 
     def velocity_filter(self) -> VelocityFilter:
-        return VelocityFilter(self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw, self.vf_elapsed,
-                              float(self.vf_rate), 0.0)
+        return VelocityFilter(self.vf_c0, self.vf_c1, self.vf_c2, self.vf_c3, self.vf_c4, self.vf_ru, self.vf_rw,
+                              self.vf_elapsed, float(self.vf_rate), 0.0)
 
     def set_velocity_filter(self, rate: float) -> None:
         """Switch the velocity filter on: the finest mode of the packing loses ``rate`` (1/s) of itself."""
-        self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru, self.vf_rw = (
-            self._place(np.zeros(self.n), np.float64) for _ in range(5))
+        self.vf_c0, self.vf_c1, self.vf_c2, self.vf_c3, self.vf_c4, self.vf_ru, self.vf_rw = (
+            self._place(np.zeros(self.n), np.float64) for _ in range(7))
         self.vf_rate = float(rate)
 
     def filter_velocities(self) -> None:
@@ -248,8 +249,8 @@ class Solver:
     def memory_bytes(self) -> int:
         arrays = [getattr(self, k) for k in STATE_DTYPES] + [
             self.x0, self.z0, self.u0, self.w0, self.r0, self.p_rho, self.inv_rho, self.ax, self.az, self.drho,
-            self.visc, self.csound, self._frac, self._out, self.vf_c0, self.vf_c1, self.vf_c2, self.vf_ru,
-            self.vf_rw] + self._scratch() + (
+            self.visc, self.csound, self._frac, self._out, self.vf_c0, self.vf_c1, self.vf_c2, self.vf_c3,
+            self.vf_c4, self.vf_ru, self.vf_rw] + self._scratch() + (
             [] if self.u_target is None else [self.u_target, self.w_target])
         return int(sum(a.nbytes for a in arrays))
 

@@ -572,10 +572,9 @@ def build_listed(compile, compile_stage=None, compile_pair=None):
 
 
 def filter_fit_row(m00, m01, m02, m11, m12, m22):
-    """The first row (c0, c1, c2) of the inverse of the velocity filter's moment matrix M (symmetric,
-    its sums of V_b W_ab (1, dx, dz) (x) (1, dx, dz)): the fit's value at the particle is c0 S0 + c1 S1
-    + c2 S2 of the velocity's sums.  (0, 0, 0) where det M <= FILTER_DET_MIN M00 M11 M22 (neighbours
-    nearly on a line, or too few): the particle is not filtered."""
+    """The first row (c0, c1, c2) of the inverse of a symmetric 3 x 3 moment matrix M: the fit's value
+    at the particle is c0 S0 + c1 S1 + c2 S2 of the velocity's sums.  (0, 0, 0) where det M <=
+    FILTER_DET_MIN M00 M11 M22 (neighbours nearly on a line, or too few): the particle is not filtered."""
     k00 = m11 * m22 - m12 * m12
     k01 = m02 * m12 - m01 * m22
     k02 = m01 * m12 - m02 * m11
@@ -585,23 +584,72 @@ def filter_fit_row(m00, m01, m02, m11, m12, m22):
     return k00 / det, k01 / det, k02 / det
 
 
+def build_fit_row_harmonic(compile):
+    """``filter_fit_row_harmonic(n0, nx, nz, nxx, nxz, nzz, nxxx, nxxz, nxzz, nzzz, nxxxx, nxxxz, nxxzz, nxzzz,
+    nzzzz)`` compiled for a backend (``compile``; the identity gives plain Python)."""
+    fit_plane = compile(filter_fit_row)
+
+    def filter_fit_row_harmonic(n0, nx, nz, nxx, nxz, nzz, nxxx, nxxz, nxzz, nzzz, nxxxx, nxxxz, nxxzz, nxzzz,
+                                nzzzz):
+        """The first row (c0 .. c4) of the inverse of the moment matrix of the basis (1, x, z, x^2 - z^2, x z)
+        from the weighted moments n_{x^i z^j} (positions in units of h), by the Schur complement of its
+        harmonic block: the quadratic coefficients are eliminated, the 3 x 3 complement goes to
+        :func:`filter_fit_row`.  Where the quadratic block is singular (too few neighbours) the plane's fit."""
+        # the blocks: A (1, x, z) x (1, x, z) from n0 .. nzz; B (1, x, z) x (q1 = x^2 - z^2, q2 = x z); D (q, q)
+        b00 = nxx - nzz
+        b01 = nxz
+        b10 = nxxx - nxzz
+        b11 = nxxz
+        b20 = nxxz - nzzz
+        b21 = nxzz
+        d00 = nxxxx - 2.0 * nxxzz + nzzzz
+        d01 = nxxxz - nxzzz
+        d11 = nxxzz
+        det_d = d00 * d11 - d01 * d01
+        if not det_d > FILTER_DET_MIN * d00 * d11:
+            c0, c1, c2 = fit_plane(n0, nx, nz, nxx, nxz, nzz)
+            return c0, c1, c2, 0.0, 0.0
+        e00 = d11 / det_d
+        e01 = -d01 / det_d
+        e11 = d00 / det_d
+        # B D^-1, row by row
+        g00 = b00 * e00 + b01 * e01
+        g01 = b00 * e01 + b01 * e11
+        g10 = b10 * e00 + b11 * e01
+        g11 = b10 * e01 + b11 * e11
+        g20 = b20 * e00 + b21 * e01
+        g21 = b20 * e01 + b21 * e11
+        c0, c1, c2 = fit_plane(n0 - g00 * b00 - g01 * b01, nx - g00 * b10 - g01 * b11, nz - g00 * b20 - g01 * b21,
+                                    nxx - g10 * b10 - g11 * b11, nxz - g10 * b20 - g11 * b21,
+                                    nzz - g20 * b20 - g21 * b21)
+        if c0 == 0.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        # the quadratic coefficients: -(B D^-1)^T (c0, c1, c2)
+        return c0, c1, c2, -(g00 * c0 + g10 * c1 + g20 * c2), -(g01 * c0 + g11 * c1 + g21 * c2)
+
+    return compile(filter_fit_row_harmonic)
+
+
 def build_velocity_filter(compile, compile_stage=None):
     """The velocity filter stages compiled for a backend: ``filter_fit(lo, hi, stride, P, G, C, F)`` and
     ``filter_apply(lo, hi, stride, P, G, C, F)``, F a :class:`~wavegym.sph.state.VelocityFilter`.
 
-    A fluid particle's velocity v_a is fitted by the plane through its fluid neighbours (weighted least
-    squares, weights V_b W_ab, a itself among them); R(v)_a = fit_a - v_a vanishes for any linear field,
-    also where the support is cut (the surface, a wall), and is -v for the finest mode of the packing.
-    The filter takes R applied twice, v_a -= eps R(R(v))_a: a mode whose fit keeps a fraction s of it
-    loses eps (1 - s)^2 of it a step, a wave O(eps (kh)^4), the particle-scale motion nearly eps.  It is
-    a fourth-order (bi-Laplacian) dissipation where a viscosity is a second-order one."""
+    A fluid particle's velocity v_a is fitted over its fluid neighbours (weighted least squares,
+    weights V_b W_ab, a itself among them) by the plane and the two harmonic quadratics, x^2 - z^2 and
+    x z; R(v)_a = fit_a - v_a vanishes for any such field, also where the support is cut (the surface,
+    a wall), and is about -v for the finest mode of the packing.  The filter takes R applied twice, v_a
+    -= eps R(R(v))_a: a mode whose fit keeps a fraction s of it loses eps (1 - s)^2 of it a step.  A wave's
+    potential flow is harmonic: in a full support its R is O((kh)^4), and where the support is cut
+    O((kh)^3), where a plane alone would leave the flow's curvature, O((kh)^2), and R(R(v)) would drive
+    the wave's own motion at the surface and the bed.  A fourth-order (bi-Laplacian) dissipation where a
+    viscosity is a second-order one."""
     compile_stage = compile_stage or compile
     kernel = compile(K.wendland_w)
     window = compile(neighbour_window)
-    fit_row = compile(filter_fit_row)
+    fit_row = build_fit_row_harmonic(compile)
 
     def filter_fit(lo, hi, stride, P, G, C, F):
-        """Each fluid particle's fit coefficients (F.c0, c1, c2) and residual (F.ru, F.rw); zero for a
+        """Each fluid particle's fit coefficients (F.c0 .. c4) and residual (F.ru, F.rw); zero for a
         boundary particle and for a particle too nearly alone to fit a plane."""
         x = P.x
         z = P.z
@@ -612,14 +660,17 @@ def build_velocity_filter(compile, compile_stage=None):
             F.c0[a] = 0.0
             F.c1[a] = 0.0
             F.c2[a] = 0.0
+            F.c3[a] = 0.0
+            F.c4[a] = 0.0
             F.ru[a] = 0.0
             F.rw[a] = 0.0
             if P.kind[a] != FLUID:
                 continue
             xa = x[a]
             za = z[a]
-            m00 = m01 = m02 = m11 = m12 = m22 = 0.0
-            u0 = u1 = u2 = w0 = w1 = w2 = 0.0
+            n0 = nx = nz = nxx = nxz = nzz = 0.0
+            nxxx = nxxz = nxzz = nzzz = nxxxx = nxxxz = nxxzz = nxzzz = nzzzz = 0.0
+            u0 = u1 = u2 = u3 = u4 = w0 = w1 = w2 = w3 = w4 = 0.0
             cx_lo, cx_hi, z_lo, z_hi = window(xa, za, G)
             for ccx in range(cx_lo, cx_hi):
                 base = ccx * ncz
@@ -634,26 +685,48 @@ def build_velocity_filter(compile, compile_stage=None):
                     wt = C.mass / P.rho[b] * kernel(math.sqrt(r2), h_inv, C.alpha_d)
                     dx *= h_inv
                     dz *= h_inv
-                    m00 += wt
-                    m01 += wt * dx
-                    m02 += wt * dz
-                    m11 += wt * dx * dx
-                    m12 += wt * dx * dz
-                    m22 += wt * dz * dz
-                    u0 += wt * P.u[b]
-                    u1 += wt * P.u[b] * dx
-                    u2 += wt * P.u[b] * dz
-                    w0 += wt * P.w[b]
-                    w1 += wt * P.w[b] * dx
-                    w2 += wt * P.w[b] * dz
-            c0, c1, c2 = fit_row(m00, m01, m02, m11, m12, m22)
+                    xx = dx * dx
+                    xz = dx * dz
+                    zz = dz * dz
+                    q1 = xx - zz
+                    n0 += wt
+                    nx += wt * dx
+                    nz += wt * dz
+                    nxx += wt * xx
+                    nxz += wt * xz
+                    nzz += wt * zz
+                    nxxx += wt * xx * dx
+                    nxxz += wt * xx * dz
+                    nxzz += wt * zz * dx
+                    nzzz += wt * zz * dz
+                    nxxxx += wt * xx * xx
+                    nxxxz += wt * xx * xz
+                    nxxzz += wt * xx * zz
+                    nxzzz += wt * xz * zz
+                    nzzzz += wt * zz * zz
+                    ub = wt * P.u[b]
+                    wb = wt * P.w[b]
+                    u0 += ub
+                    u1 += ub * dx
+                    u2 += ub * dz
+                    u3 += ub * q1
+                    u4 += ub * xz
+                    w0 += wb
+                    w1 += wb * dx
+                    w2 += wb * dz
+                    w3 += wb * q1
+                    w4 += wb * xz
+            c0, c1, c2, c3, c4 = fit_row(n0, nx, nz, nxx, nxz, nzz, nxxx, nxxz, nxzz, nzzz, nxxxx, nxxxz, nxxzz,
+                                         nxzzz, nzzzz)
             if c0 == 0.0:
                 continue
             F.c0[a] = c0
             F.c1[a] = c1
             F.c2[a] = c2
-            F.ru[a] = c0 * u0 + c1 * u1 + c2 * u2 - P.u[a]
-            F.rw[a] = c0 * w0 + c1 * w1 + c2 * w2 - P.w[a]
+            F.c3[a] = c3
+            F.c4[a] = c4
+            F.ru[a] = c0 * u0 + c1 * u1 + c2 * u2 + c3 * u3 + c4 * u4 - P.u[a]
+            F.rw[a] = c0 * w0 + c1 * w1 + c2 * w2 + c3 * w3 + c4 * w4 - P.w[a]
 
     def filter_apply(lo, hi, stride, P, G, C, F):
         """v_a -= eps R(R(v))_a from the residuals filter_fit left (the velocities are written, not read)."""
@@ -666,6 +739,8 @@ def build_velocity_filter(compile, compile_stage=None):
             c0 = F.c0[a]
             c1 = F.c1[a]
             c2 = F.c2[a]
+            c3 = F.c3[a]
+            c4 = F.c4[a]
             if c0 == 0.0:
                 continue
             xa = x[a]
@@ -684,7 +759,9 @@ def build_velocity_filter(compile, compile_stage=None):
                     if r2 >= r_max2:
                         continue
                     wt = C.mass / P.rho[b] * kernel(math.sqrt(r2), h_inv, C.alpha_d)
-                    wt *= c0 + (c1 * dx + c2 * dz) * h_inv
+                    dx *= h_inv
+                    dz *= h_inv
+                    wt *= c0 + c1 * dx + c2 * dz + c3 * (dx * dx - dz * dz) + c4 * dx * dz
                     su += wt * F.ru[b]
                     sw += wt * F.rw[b]
             P.u[a] = P.u[a] - F.eps * (su - F.ru[a])
@@ -693,9 +770,10 @@ def build_velocity_filter(compile, compile_stage=None):
     return compile_stage(filter_fit), compile_stage(filter_apply)
 
 
-#: the velocity filter's pair-once sums per particle (columns of ``S``): the moments M00, M01, M02,
-#: M11, M12, M22 and the velocities' U0, U1, U2, W0, W1, W2; the second pass reuses columns 0 and 1
-FILTER_SUMS = 12
+#: the velocity filter's pair-once sums per particle (columns of ``S``): the 15 moments n_{x^i z^j},
+#: i + j <= 4, in the order of :func:`filter_fit_row_harmonic`, then the velocities' U0 .. U4 and
+#: W0 .. W4 (weights 1, x, z, x^2 - z^2, x z); the second pass reuses columns 0 and 1
+FILTER_SUMS = 25
 
 
 def build_velocity_filter_listed(compile, compile_stage=None):
@@ -707,10 +785,11 @@ def build_velocity_filter_listed(compile, compile_stage=None):
     ``filter_apply_listed(lo, hi, stride, P, C, F, S, start, nbr)`` sums the residuals' fits the same
     way and ``filter_apply_finish(lo, hi, stride, P, C, F, S, S2)`` takes eps R(R(v)) off each fluid
     velocity and leaves S and S2 zero for the next run.  The same sums as the gather, in another order
-    (round-off); no sort needed: the list holds every pair within 2h (``Neighbours``)."""
+    (round-off); no sort needed: the list holds every pair within 2h (``Neighbours``).  Seen from b the
+    offset is -dx: the odd moments and weights change sign, the even ones do not."""
     compile_stage = compile_stage or compile
     kernel = compile(K.wendland_w)
-    fit_row = compile(filter_fit_row)
+    fit_row = build_fit_row_harmonic(compile)
 
     def fluid_pair(xa, za, b, P, C):
         """(dx / h, dz / h, W_ab) from (xa, za) to particle b; W = 0 where b is a wall or 2h or more away."""
@@ -737,8 +816,9 @@ def build_velocity_filter_listed(compile, compile_stage=None):
             ua = P.u[a]
             wa = P.w[a]
             va = C.mass / P.rho[a]
-            m00 = m01 = m02 = m11 = m12 = m22 = 0.0
-            u0 = u1 = u2 = w0 = w1 = w2 = 0.0
+            n0 = nx = nz = nxx = nxz = nzz = 0.0
+            nxxx = nxxz = nxzz = nzzz = nxxxx = nxxxz = nxxzz = nxzzz = nzzzz = 0.0
+            u0 = u1 = u2 = u3 = u4 = w0 = w1 = w2 = w3 = w4 = 0.0
             for k in range(uint64(start[a]), uint64(start[a + 1])):
                 b = uint64(nbr[k])
                 dx, dz, wk = pair_of(xa, za, b, P, C)
@@ -749,47 +829,96 @@ def build_velocity_filter_listed(compile, compile_stage=None):
                 xx = dx * dx
                 xz = dx * dz
                 zz = dz * dz
+                q1 = xx - zz
+                o3x = xx * dx
+                o3y = xx * dz
+                o3z = zz * dx
+                o3w = zz * dz
+                e40 = xx * xx
+                e31 = xx * xz
+                e22 = xx * zz
+                e13 = xz * zz
+                e04 = zz * zz
                 ub = P.u[b]
                 wb = P.w[b]
-                m00 += tb
-                m01 += tb * dx
-                m02 += tb * dz
-                m11 += tb * xx
-                m12 += tb * xz
-                m22 += tb * zz
+                n0 += tb
+                nx += tb * dx
+                nz += tb * dz
+                nxx += tb * xx
+                nxz += tb * xz
+                nzz += tb * zz
+                nxxx += tb * o3x
+                nxxz += tb * o3y
+                nxzz += tb * o3z
+                nzzz += tb * o3w
+                nxxxx += tb * e40
+                nxxxz += tb * e31
+                nxxzz += tb * e22
+                nxzzz += tb * e13
+                nzzzz += tb * e04
                 u0 += tb * ub
                 u1 += tb * ub * dx
                 u2 += tb * ub * dz
+                u3 += tb * ub * q1
+                u4 += tb * ub * xz
                 w0 += tb * wb
                 w1 += tb * wb * dx
                 w2 += tb * wb * dz
+                w3 += tb * wb * q1
+                w4 += tb * wb * xz
                 S[b, 0] += ta
                 S[b, 1] -= ta * dx
                 S[b, 2] -= ta * dz
                 S[b, 3] += ta * xx
                 S[b, 4] += ta * xz
                 S[b, 5] += ta * zz
-                S[b, 6] += ta * ua
-                S[b, 7] -= ta * ua * dx
-                S[b, 8] -= ta * ua * dz
-                S[b, 9] += ta * wa
-                S[b, 10] -= ta * wa * dx
-                S[b, 11] -= ta * wa * dz
-            S[a, 0] += m00
-            S[a, 1] += m01
-            S[a, 2] += m02
-            S[a, 3] += m11
-            S[a, 4] += m12
-            S[a, 5] += m22
-            S[a, 6] += u0
-            S[a, 7] += u1
-            S[a, 8] += u2
-            S[a, 9] += w0
-            S[a, 10] += w1
-            S[a, 11] += w2
+                S[b, 6] -= ta * o3x
+                S[b, 7] -= ta * o3y
+                S[b, 8] -= ta * o3z
+                S[b, 9] -= ta * o3w
+                S[b, 10] += ta * e40
+                S[b, 11] += ta * e31
+                S[b, 12] += ta * e22
+                S[b, 13] += ta * e13
+                S[b, 14] += ta * e04
+                S[b, 15] += ta * ua
+                S[b, 16] -= ta * ua * dx
+                S[b, 17] -= ta * ua * dz
+                S[b, 18] += ta * ua * q1
+                S[b, 19] += ta * ua * xz
+                S[b, 20] += ta * wa
+                S[b, 21] -= ta * wa * dx
+                S[b, 22] -= ta * wa * dz
+                S[b, 23] += ta * wa * q1
+                S[b, 24] += ta * wa * xz
+            S[a, 0] += n0
+            S[a, 1] += nx
+            S[a, 2] += nz
+            S[a, 3] += nxx
+            S[a, 4] += nxz
+            S[a, 5] += nzz
+            S[a, 6] += nxxx
+            S[a, 7] += nxxz
+            S[a, 8] += nxzz
+            S[a, 9] += nzzz
+            S[a, 10] += nxxxx
+            S[a, 11] += nxxxz
+            S[a, 12] += nxxzz
+            S[a, 13] += nxzzz
+            S[a, 14] += nzzzz
+            S[a, 15] += u0
+            S[a, 16] += u1
+            S[a, 17] += u2
+            S[a, 18] += u3
+            S[a, 19] += u4
+            S[a, 20] += w0
+            S[a, 21] += w1
+            S[a, 22] += w2
+            S[a, 23] += w3
+            S[a, 24] += w4
 
     def filter_fit_finish(lo, hi, stride, P, C, F, S, S2):
-        """Each fluid particle's fit (F.c0, c1, c2) and residual (F.ru, F.rw) from S + S2 and its own
+        """Each fluid particle's fit (F.c0 .. c4) and residual (F.ru, F.rw) from S + S2 and its own
         term (a is among its neighbours, at dx = 0); zero for a wall and a particle too alone to fit.
         Columns 0 and 1 are cleared for the second pass's sums."""
         w_own = kernel(0.0, 1.0 / C.h, C.alpha_d)
@@ -797,22 +926,31 @@ def build_velocity_filter_listed(compile, compile_stage=None):
             F.c0[a] = 0.0
             F.c1[a] = 0.0
             F.c2[a] = 0.0
+            F.c3[a] = 0.0
+            F.c4[a] = 0.0
             F.ru[a] = 0.0
             F.rw[a] = 0.0
             if P.kind[a] == FLUID:
                 t = C.mass / P.rho[a] * w_own
-                c0, c1, c2 = fit_row(S[a, 0] + S2[a, 0] + t, S[a, 1] + S2[a, 1], S[a, 2] + S2[a, 2],
-                                     S[a, 3] + S2[a, 3], S[a, 4] + S2[a, 4], S[a, 5] + S2[a, 5])
+                c0, c1, c2, c3, c4 = fit_row(
+                    S[a, 0] + S2[a, 0] + t, S[a, 1] + S2[a, 1], S[a, 2] + S2[a, 2], S[a, 3] + S2[a, 3],
+                    S[a, 4] + S2[a, 4], S[a, 5] + S2[a, 5], S[a, 6] + S2[a, 6], S[a, 7] + S2[a, 7],
+                    S[a, 8] + S2[a, 8], S[a, 9] + S2[a, 9], S[a, 10] + S2[a, 10], S[a, 11] + S2[a, 11],
+                    S[a, 12] + S2[a, 12], S[a, 13] + S2[a, 13], S[a, 14] + S2[a, 14])
                 if c0 != 0.0:
                     F.c0[a] = c0
                     F.c1[a] = c1
                     F.c2[a] = c2
+                    F.c3[a] = c3
+                    F.c4[a] = c4
                     ua = P.u[a]
                     wa = P.w[a]
-                    F.ru[a] = (c0 * (S[a, 6] + S2[a, 6] + t * ua) + c1 * (S[a, 7] + S2[a, 7])
-                               + c2 * (S[a, 8] + S2[a, 8]) - ua)
-                    F.rw[a] = (c0 * (S[a, 9] + S2[a, 9] + t * wa) + c1 * (S[a, 10] + S2[a, 10])
-                               + c2 * (S[a, 11] + S2[a, 11]) - wa)
+                    F.ru[a] = (c0 * (S[a, 15] + S2[a, 15] + t * ua) + c1 * (S[a, 16] + S2[a, 16])
+                               + c2 * (S[a, 17] + S2[a, 17]) + c3 * (S[a, 18] + S2[a, 18])
+                               + c4 * (S[a, 19] + S2[a, 19]) - ua)
+                    F.rw[a] = (c0 * (S[a, 20] + S2[a, 20] + t * wa) + c1 * (S[a, 21] + S2[a, 21])
+                               + c2 * (S[a, 22] + S2[a, 22]) + c3 * (S[a, 23] + S2[a, 23])
+                               + c4 * (S[a, 24] + S2[a, 24]) - wa)
             S[a, 0] = 0.0
             S[a, 1] = 0.0
             S2[a, 0] = 0.0
@@ -829,6 +967,8 @@ def build_velocity_filter_listed(compile, compile_stage=None):
             za = P.z[a]
             ca1 = F.c1[a]
             ca2 = F.c2[a]
+            ca3 = F.c3[a]
+            ca4 = F.c4[a]
             rua = F.ru[a]
             rwa = F.rw[a]
             va = C.mass / P.rho[a]
@@ -839,10 +979,12 @@ def build_velocity_filter_listed(compile, compile_stage=None):
                 dx, dz, wk = pair_of(xa, za, b, P, C)
                 if wk == 0.0:
                     continue
-                tb = C.mass / P.rho[b] * wk * (ca0 + ca1 * dx + ca2 * dz)
+                q1 = dx * dx - dz * dz
+                q2 = dx * dz
+                tb = C.mass / P.rho[b] * wk * (ca0 + ca1 * dx + ca2 * dz + ca3 * q1 + ca4 * q2)
                 su += tb * F.ru[b]
                 sw += tb * F.rw[b]
-                ta = va * wk * (F.c0[b] - F.c1[b] * dx - F.c2[b] * dz)
+                ta = va * wk * (F.c0[b] - F.c1[b] * dx - F.c2[b] * dz + F.c3[b] * q1 + F.c4[b] * q2)
                 S[b, 0] += ta * rua
                 S[b, 1] += ta * rwa
             S[a, 0] += su

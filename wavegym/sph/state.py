@@ -115,14 +115,16 @@ class Relaxation(NamedTuple):
 
 class VelocityFilter(NamedTuple):
     """The velocity filter (``SPHConfig.velocity_filter``): per fluid particle the first column
-    (c0, c1, c2) of the inverse moment matrix of its linear least-squares fit over the fluid
-    neighbours (positions in units of h), and the fit's residual (ru, rw) = fit - velocity;
+    (c0 .. c4) of the inverse moment matrix of its least-squares fit over the fluid neighbours by
+    1, x, z, x^2 - z^2, x z (positions in units of h), and the fit's residual (ru, rw) = fit - velocity;
     ``elapsed[0]`` the time since it last ran; it runs every few steps (stepping.filter_due) with
     ``eps`` = rate x that time, the fraction of the finest mode it takes out (rate 0: off)."""
 
     c0: object
     c1: object
     c2: object
+    c3: object
+    c4: object
     ru: object
     rw: object
     elapsed: object
