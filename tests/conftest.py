@@ -149,6 +149,21 @@ def two_threads():
     numba.set_num_threads(1)
 
 
+@pytest.fixture
+def lossy_wave_decay(monkeypatch):
+    """The wave preset's decay model with the figures of the velocity filter's former plane fit, whose
+    loss sizes dp over a few wavelengths: for the tests of how the planner uses a model that binds."""
+    import dataclasses
+
+    from wavegym import plan as planmod
+
+    key = (1.5, "fourtakas", True)
+    fitted = planmod.DECAY_MODELS[key]
+    lossy = dataclasses.replace(fitted, d_ref=0.0444, p=2.15, g_ref=0.0374, q=2.46, d_floor=0.0078, g_floor=0.0138)
+    monkeypatch.setitem(planmod.DECAY_MODELS, key, lossy)
+    return lossy
+
+
 @pytest.fixture(autouse=True)
 def _no_measured_throughput():
     """A completed SPH run (and the benchmark) keeps the throughput it measured for the next plan's cost:

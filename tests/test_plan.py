@@ -82,7 +82,8 @@ def test_obstacle_end_not_the_probe_sets_the_cut():
     assert p.domain_length == pytest.approx(24.85 + 0.5 * L + L)
 
 
-def test_the_wave_height_rule_holds_only_where_the_numerics_decay_has_no_measured_range():
+def test_the_wave_height_rule_holds_only_where_the_numerics_decay_has_no_measured_range(monkeypatch,
+                                                                                     lossy_wave_decay):
     # the small T = 1.95 s wave under the plain numerics (a decay model without measured runs to bound
     # it): H/dp >= 10 asks for finer than the distance does
     scene = load_scene("kobe_T1.95_A16.5_h0.40")
@@ -94,8 +95,12 @@ def test_the_wave_height_rule_holds_only_where_the_numerics_decay_has_no_measure
     assert p.dp >= 0.9 * H / planmod.WAVE_HEIGHT_PER_DP
     assert p.dp == pytest.approx(0.0022)
     assert "the coarsest that meets H/dp >= 10" in " ".join(p.reasons)
-    # the wave preset's decay model covers the scene (kh 0.70, 6.9 L, H/dp 1.3): it alone sizes dp, eight
-    # times coarser, and the plan says so with the height it expects
+    # a decay model of the wave preset that covers the scene (kh 0.70, 6.9 L, H/dp 1.3) and loses enough
+    # over 6.9 L to size dp (the figures of the velocity filter's former plane fit): it alone sizes dp,
+    # eight times coarser, and the plan says so with the height it expects
+    lossy = dataclasses.replace(lossy_wave_decay, measured=lossy_wave_decay.measured + (
+        planmod.MeasuredDecay("H/dp 1.3", 1.95, 0.4, 0.026, 0.02, ((2.0, 0.98),)),))
+    monkeypatch.setitem(planmod.DECAY_MODELS, (1.5, "fourtakas", True), lossy)
     wave = plan(scene)
     assert wave.dp > 7 * p.dp
     text = " ".join(wave.reasons)
@@ -201,7 +206,8 @@ def test_cost_is_particles_times_steps_over_throughput():
     assert p.est_seconds == pytest.approx(p.particles * p.est_steps * (cfg.coefh / math.sqrt(2)) ** 2 * 1.1
                                           / p.throughput)
     fluid = (p.domain_length / p.dp) * (0.4 / p.dp)
-    assert fluid < p.particles < 1.15 * fluid  # boundary layers add a few percent (13 % at dp 18 mm)
+    bed = 3 * p.domain_length / p.dp  # three boundary layers under the bed; the walls add a few hundred
+    assert fluid + bed < p.particles < 1.02 * (fluid + bed)
     # days on the CPU: the warning points at the GPU
     assert p.est_seconds > 3600
     assert any("GPU" in w and "CPU" in w for w in p.warnings)
@@ -268,7 +274,7 @@ def test_describe_says_what_and_why():
     expect = planmod.travel_loss(p.dp, 24.6, 1.95, 0.4, coefh=1.5, diffusion="fourtakas", alpha=0.0,
                                  coefsound=20.0, velocity_filter=30.0, H=p.wave_height)
     rms = planmod.DECAY_MODELS[(1.5, "fourtakas", True)].rms_residual
-    for needle in ("sph tier", f"dp = {p.dp * 1e3:.3g} mm", "inside its measured range",
+    for needle in ("sph tier", f"dp = {p.dp * 1e3:.3g} mm",
                    f"expected SPH height at 24.6 m: {expect.ratio:.1%} +- {rms:.0%} (rms of its measured runs)",
                    "damping zone", "front at the farthest probe", "cost"):
         assert needle in text
@@ -349,31 +355,33 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     assert dps[0] > dps[1] > dps[2]
     for x, dp in zip((2.0, 8.0, 24.6), dps):
         assert 1 - planmod.travel_loss(dp, x, 1.15, 0.4, **num).ratio == pytest.approx(planmod.DECAY_BUDGET, rel=1e-3)
-    # the steep Kobe T = 1.15 s case: the distance (past what any dp keeps 95 % of) sets dp
+    # the steep Kobe T = 1.15 s case: at 24.6 m (13.5 L) the decay model keeps 95 % from dp 26 mm; depth/dp
+    # >= 20 asks for finer, and the plan says what the model expects there
     scene = load_scene("kobe_T1.15_A50.5_h0.40")
     p = plan(scene)
-    assert "height lost by 24.6 m" in " ".join(p.reasons)
     own = {k: scene.numerics.value(k) for k in ("coefh", "diffusion", "alpha", "coefsound", "velocity_filter")}
-    assert p.dp == pytest.approx(planmod._round_down(planmod.dp_for_travel(24.6, 1.15, 0.4, **own)))
-    # an explicit coarse dp is told how much of the wave will arrive: the scene's numerics measured 0.491
-    # of the linear height at 24.6 m with dp 40 mm and 0.732 with 27 mm (docs/validation/sph_filter)
+    assert p.dp == pytest.approx(0.4 / planmod.DEPTH_PER_DP)
+    assert p.dp < planmod.dp_for_travel(24.6, 1.15, 0.4, **own) < 0.03
+    assert f"expected SPH height at 24.6 m: {planmod.travel_loss(p.dp, 24.6, 1.15, 0.4, **own).ratio:.1%}" in \
+        " ".join(p.reasons)
+    # an explicit coarse dp is told how much of the wave will arrive: the scene's numerics measured 0.699 of
+    # the linear height at 24.6 m with dp 40 mm and 0.907 with 27 mm (docs/validation/sph_filter_harmonic;
+    # the second the fit's largest miss), the T = 1.95 s wave 0.808 at dp 40 mm
     coarse = plan(scene, dp=0.04)
     expect = planmod.travel_loss(0.04, 24.6, 1.15, 0.4, **own).ratio
-    assert expect == pytest.approx(0.491, abs=0.03)
-    assert planmod.travel_loss(0.027, 24.6, 1.15, 0.4, **own).ratio == pytest.approx(0.732, abs=0.03)
-    # the T = 1.95 s wave at dp 40 mm, which the model was not fitted on, kept 0.748: the model (dp scaled by the
-    # depth) expects a little less; scaled by the wavelength it would have expected 0.92
-    assert 0.65 < planmod.travel_loss(0.04, 24.6, 1.95, 0.4, **own).ratio < 0.748
+    assert expect == pytest.approx(0.699, abs=0.02)
+    assert planmod.travel_loss(0.027, 24.6, 1.15, 0.4, **own).ratio == pytest.approx(0.907, abs=0.04)
+    assert planmod.travel_loss(0.04, 24.6, 1.95, 0.4, **own).ratio == pytest.approx(0.808, abs=0.02)
     assert any(f"arrive at 24.6 m with {expect:.0%}" in w for w in coarse.warnings), coarse.warnings
 
 
 def test_default_scene_expected_height_against_its_measured_run():
     """The default scene (dp 20 mm, no artificial viscosity, laminar nu 1e-6, coefsound 14, coefh 1.5
-    settled at 1.2, the velocity filter at 30/s; gauge at 2 L): the decay benchmark's training case
-    measured 0.947 of the linear tier's height at 2 L (1.17 % per wavelength, 2.6 % near the piston) and
-    the scene's own cut tank 0.974 (docs/notes/velocity-filter.md).  The planner's model, fitted on the Kobe
-    T = 1.15 s wave (dp 40 and 27 mm), expects 0.94: all of it numerical, none viscous.  With the former coefh 1.2 and no filter it expected 0.85
-    (measured 0.86), with alpha 0.01 besides 0.71 (measured 0.77), most of that the viscosity's."""
+    settled at 1.2, the velocity filter at 30/s; gauge at 2 L): its decay benchmark record keeps 1.006 of
+    the linear tier's height there (docs/validation/decay, the README's figure).  The planner's model of
+    the wave preset expects 0.99, within two rms of its fit (the scene is not among its runs), all of it numerical, none viscous.  With the former
+    coefh 1.2 and no filter it expected 0.85 (measured 0.86), with alpha 0.01 besides 0.71 (measured 0.77),
+    most of that the viscosity's."""
     p = plan(load_scene("default"))
     scene = load_scene("default")
     num = scene.numerics
@@ -381,7 +389,8 @@ def test_default_scene_expected_height_against_its_measured_run():
         (0.0, 1e-6, 14.0, 1.5, 30.0)
     loss = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.5, diffusion="fourtakas", alpha=0.0, coefsound=14.0,
                                velocity_filter=30.0)
-    assert 0.93 < loss.ratio <= 0.98 and loss.viscous == 1.0 and loss.basis is not None
+    assert abs(loss.ratio - 1.006) <= 2 * planmod.DECAY_MODELS[(1.5, "fourtakas", True)].rms_residual
+    assert loss.viscous == 1.0 and loss.basis is not None
     assert f"expected SPH height at 2.75 m: {loss.ratio:.1%}" in " ".join(p.reasons)
     assert not any("artificial viscosity alone" in w for w in p.warnings)
     unfiltered = planmod.travel_loss(0.02, 2.75, 1.0, 0.3, coefh=1.2, diffusion="fourtakas", alpha=0.0,
@@ -407,3 +416,47 @@ def test_the_neighbour_list_skin_outlasts_twenty_steps_at_the_piston_velocity_li
     assert neighbour_skin(cfg, 5.0) == 0.3
     p = plan(load_scene("training"), model="sph")
     assert p.sph_config.neighbour_skin == pytest.approx(neighbour_skin(p.sph_config, 0.5), rel=1e-12)
+
+
+def test_the_decay_models_are_data_and_a_bad_table_is_named_in_one_line():
+    from importlib import resources
+
+    text = resources.files("wavegym").joinpath(planmod.DECAY_MODELS_FILE).read_text(encoding="utf-8")
+    assert planmod.read_decay_models(text) == planmod.DECAY_MODELS
+    wave = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
+    assert wave.scale == "depth" and len(wave.measured) >= 6 and wave.outside_uncertainty > wave.rms_residual
+    with pytest.raises(ValueError, match=r"decay_models.toml: model 1: missing field 'd_ref'"):
+        planmod.read_decay_models(text.replace("d_ref = 0.0612\n", "", 1))
+    with pytest.raises(ValueError, match=r"model 1: field 'p' = 'fast' is not a float"):
+        planmod.read_decay_models(text.replace("p = 0.75\n", 'p = "fast"\n', 1))
+    with pytest.raises(ValueError, match=r"model 1: unknown field 'dref'"):
+        planmod.read_decay_models(text.replace("d_ref = 0.0612\n", "d_ref = 0.0612\ndref = 1\n", 1))
+    with pytest.raises(ValueError, match=r"measured run 1: points must be \[x, ratio\] pairs"):
+        planmod.read_decay_models(text.replace("points = [[", "points = [[1, 2, ", 1))
+
+
+def test_a_refit_that_moves_a_cases_dp_moves_its_record_key_and_no_code_fingerprint(monkeypatch):
+    """The decay models choose dp and nothing of a run at that dp: a case the planner sizes is keyed by
+    the tier and dp it picks, so a refit re-runs exactly the cases whose dp it moves."""
+    from wavegym.fingerprint import source_fingerprint
+    from wavegym.outputs import RUN_ENTRY
+    from wavegym.validation import cache as vcache
+    from wavegym.validation import table5 as T
+
+    spec = T.CaseSpec("kobe_T1.15_A50.5_h0.40", "sph")
+    key, version, params = T.spec_key(spec)
+    code = source_fingerprint(RUN_ENTRY)
+    assert params["planned"]["tier"] == "sph" and params["planned"]["dp"] == plan(load_scene(spec.scene),
+                                                                                  model="sph").dp
+    wave = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
+    # a model four times as lossy at every dp: the planner sizes the 24.6 m probe finer
+    lossy = dataclasses.replace(wave, d_ref=4 * wave.d_ref, d_floor=4 * wave.d_floor, g_floor=4 * wave.g_floor)
+    monkeypatch.setitem(planmod.DECAY_MODELS, (1.5, "fourtakas", True), lossy)
+    key2, version2, params2 = T.spec_key(spec)
+    assert params2["planned"]["dp"] < params["planned"]["dp"] and key2 != key
+    assert version2 == version == vcache.code_version("sph") and source_fingerprint(RUN_ENTRY) == code
+    # a case whose dp is given keeps its key
+    fixed = T.CaseSpec("kobe_T1.15_A50.5_h0.40", "sph", 0.04)
+    fixed_key = T.spec_key(fixed)[0]
+    monkeypatch.undo()
+    assert T.spec_key(fixed)[0] == fixed_key

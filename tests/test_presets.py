@@ -117,12 +117,14 @@ def test_the_planner_takes_the_coarser_dp_its_decay_model_allows_for_a_users_sce
     assert p.throughput == planmod.DEFAULT_CPU_THROUGHPUT and p.est_seconds <= 1800
     text = p.describe()
     assert "depth/dp >= 20" in text and "H/dp >= 10" not in text
+    expected = []
     for x in (3.0, 4.5):
         loss = planmod.travel_loss(p.dp, x, 1.5, 0.6, coefh=1.5, diffusion="fourtakas", alpha=0.0, coefsound=20.0,
                                    velocity_filter=30.0, H=p.wave_height)
         assert loss.ratio >= 0.95 and loss.outside == ()
+        expected.append(loss.ratio)
     assert "+- 2% (rms of its measured runs)" in text
-    assert "expected SPH height at each gauge: g1 (3 m) 97.6%, g2 (4.5 m) 97.1%" in text
+    assert f"expected SPH height at each gauge: g1 (3 m) {expected[0]:.1%}, g2 (4.5 m) {expected[1]:.1%}" in text
     # without a measured range (the plain numerics) the particles-per-height rule holds: six times finer
     plain = plan(parse_scene(USER + '[numerics]\npreset = "plain"\n'), model="sph")
     assert plain.dp == pytest.approx(0.006) and "H/dp >= 10" in plain.describe()
@@ -137,15 +139,17 @@ def _without_pressure_probes(path):
     return parse_scene("".join(kept), source=str(path))
 
 
-def test_outside_the_measured_range_the_planner_halves_the_budget_and_says_so():
-    # the deep scene's gauges alone (its bed sensor asks for more particles per wavelength: the next test)
+def test_outside_the_measured_range_the_planner_halves_the_budget_and_says_so(lossy_wave_decay):
+    # the deep scene's gauges alone (its bed sensor asks for more particles per wavelength: the next test),
+    # with a decay model whose loss binds there
     deep = _without_pressure_probes(HELDOUT / "deep_T0.7_h0.35.toml")
     p = plan(deep, model="sph")
     text = p.describe()
     assert "half the 5% budget" in text and "kh 2.89 > 1.38 measured" in text
     assert any("its prediction is an extrapolation" in w for w in p.warnings)
     # and quotes the largest miss on the held-out scenes as its uncertainty there, not the fit's rms
-    assert "+- 6% (its largest miss on the held-out scenes; outside its measured runs: kh 2.89" in text
+    miss = max(lossy_wave_decay.outside_uncertainty, lossy_wave_decay.rms_residual)
+    assert f"+- {miss:.0%} (its largest miss on the held-out scenes; outside its measured runs: " in text
     # the same scene in water of a depth the model has seen plans with the whole budget
     model = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
     assert model.outside(0.02, 1.5, 1.15, 0.05, 0.4) == []

@@ -122,6 +122,8 @@ class DecayModel:
     scale: str = "wavelength"
     d_floor: float = 0.0
     g_floor: float = 0.0
+    #: the uncertainty quoted outside the measured runs' range: the largest miss on scenes not fitted on
+    outside_uncertainty: float = 0.0
     measured: tuple = ()
 
     def losses(self, dp: float, L: float, h: float) -> tuple[float, float]:
@@ -176,11 +178,6 @@ class DecayModel:
         return out
 
 
-#: the uncertainty a decay model's prediction carries outside its measured runs' range: the largest miss
-#: of the wave preset's model on the scenes it was not fitted on (docs/validation/heldout: +5.8 % in deep
-#: water, kh 2.9, at the dp 10 mm its bed sensor asks for, where the model is pessimistic (+4.2 % at the
-#: 16 mm its gauges alone asked for); -3.6 % in shallow water, kh 0.52, where it is optimistic)
-OUTSIDE_RANGE_UNCERTAINTY = 0.058
 #: a scene figure up to this fraction beyond the measured runs' range still counts as covered
 DECAY_RANGE_SLACK = 0.1
 #: which side of the measured range a decay model may not be trusted beyond, per figure: (below, above).
@@ -189,48 +186,70 @@ DECAY_RANGE_SLACK = 0.1
 DECAY_RANGE_SIDES = {"depth/dp": (True, False), "H/dp": (True, False), "kh": (True, True), "H/L": (False, True),
                      "x/L": (False, True)}
 
-#: (coefh, diffusion, velocity filter on) -> the decay model of those numerics; below its finest dp the
-#: model is an extrapolation (and says so)
-DECAY_MODELS = {
-    # dp 40, 33, 27 mm over 2-24.6 m: d 6.09, 5.34, 4.54 %, g 11.6, 10.3, 7.1 % (docs/validation/sph_fourtakas)
-    (1.2, "fourtakas", False): DecayModel(0.0612, 0.75, 0.120, 1.24, 0.027, "fitted at dp 40, 33, 27 mm"),
-    # 13.7 % over 2-24.6 m at 40 mm; p from 12.8, 11.1, 7.0 % at 40, 33, 27 mm over 2-8 m, where g ~ 0
-    (2.0, "molteni", False): DecayModel(0.137, 1.54, 0.0, 1.0, 0.027, "fitted at dp 40, 33, 27 mm"),
-    # dp 40 mm only, against the default over 2-8 m (7.5 and 9.2 % vs 6.6 %, docs/validation/decay_numerics)
-    (2.0, "fourtakas", False): DecayModel(0.0612 * 7.5 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
-    (1.2, "molteni", False): DecayModel(0.0612 * 9.2 / 6.6, 0.75, 0.120, 1.24, 0.04, "measured at dp 40 mm only"),
-    # the training wave at dp 20 mm against coefh 1.2's 4.51 %/L and 4.1 % near the piston
-    # (docs/notes/training-numerics.md): coefh 1.35 4.79 %/L, 1.4 %
-    (1.35, "fourtakas", False): DecayModel(0.0612 * 4.79 / 4.51, 0.75, 0.120 * 1.4 / 4.1, 1.24, 0.02,
-                                           "measured on the training wave at dp 20 mm only"),
-    # coefh 1.5, alpha 0 + laminar, the Kobe wave (T 1.15 s, A 33 mm, L 1.82 m; docs/validation/decay):
-    # 2.30 %/L at dp 20 mm and 0.65 %/L at dp 10 mm (3 L), near the piston 2.4 and 2.7 %: the power through
-    # the two points, the loss near the piston their mean (an extrapolation outside 10-20 mm)
-    (1.5, "fourtakas", False): DecayModel(0.0810, 1.823, 0.0255, 0.0, 0.01,
-                                          "fitted on the Kobe A = 33 mm wave at dp 20 and 10 mm"),
-    # the "wave" preset (coefh 1.5 settled at 1.2, the velocity filter at 30/s): least squares over every
-    # gauge of the runs below (docs/notes/planner-decay.md).  At fixed dp the loss per wavelength hardly
-    # follows L (the T = 1.95 s wave lost 3.6 %/L at dp 40 mm, the T = 1.15 s one 4.6 %), so dp is scaled by
-    # the depth; finer than depth/20 the loss stops falling (0.34-1.5 %/L, 1-3 % near the piston): the floors
-    (1.5, "fourtakas", True): DecayModel(
-        0.0444, 2.15, 0.0374, 2.46, 0.01, "least squares over the measured runs of the wave preset", "depth",
-        d_floor=0.0078, g_floor=0.0138, measured=(
-            MeasuredDecay("kobe_T1.15_A50.5_h0.40 at dp 40 mm (docs/validation/sph_filter)", 1.15, 0.4, 0.132, 0.04,
-                          ((2, .883), (4, .853), (8, .776), (12, .705), (16, .638), (20, .576), (24.6, .491))),
-            MeasuredDecay("kobe_T1.15_A50.5_h0.40 at dp 27 mm (docs/validation/sph_filter)", 1.15, 0.4, 0.1323, 0.027,
-                          ((2, .934), (4, .926), (8, .902), (12, .869), (16, .843), (20, .802), (24.6, .732))),
-            MeasuredDecay("kobe_T1.95_A50.5_h0.40 at dp 40 mm (docs/validation/sph_filter)", 1.95, 0.4, 0.072, 0.04,
-                          ((2, .951), (4, .909), (8, .854), (12, .853), (16, .808), (20, .772), (24.6, .748))),
-            MeasuredDecay("the Kobe A = 33 mm decay case at dp 20 mm (docs/validation/decay)", 1.15, 0.4, 0.0862,
-                          0.02, ((1.82, .9678), (3.639, .962), (5.459, .9631), (7.278, .9506))),
-            MeasuredDecay("the Kobe A = 33 mm decay case at dp 10 mm (docs/validation/decay)", 1.15, 0.4, 0.0862,
-                          0.01, ((1.82, .988), (3.639, .972), (5.459, .959))),
-            MeasuredDecay("the training wave at dp 20 mm (docs/validation/decay)", 1.0, 0.3, 0.0779, 0.02,
-                          ((1.373, .9656), (2.746, .9671), (4.119, .9617), (5.492, .9564))),
-            MeasuredDecay("the training wave, a third of the height, at dp 20 mm (docs/validation/decay)", 1.0, 0.3,
-                          0.026, 0.02, ((2.75, .9842),)),
-        )),
-}
+#: the measured decay models, one table per numerics: data, not code (a refit changes the dp a plan picks,
+#: which records key separately, and nothing of a run at a given dp)
+DECAY_MODELS_FILE = "data/decay_models.toml"
+_DECAY_FIELDS = {"coefh": float, "diffusion": str, "velocity_filter": bool, "d_ref": float, "p": float,
+                 "g_ref": float, "q": float, "finest_dp": float, "basis": str}
+_DECAY_OPTIONAL = {"scale": str, "d_floor": float, "g_floor": float, "outside_uncertainty": float}
+_MEASURED_FIELDS = {"where": str, "T": float, "h": float, "H": float, "dp": float, "points": list}
+
+
+def _typed(table: dict, fields: dict, optional: dict, where: str) -> dict:
+    """``table``'s fields converted to their types; a missing, unknown or mistyped field raises naming it."""
+    out = {}
+    for name in table:
+        if name not in fields and name not in optional and name != "measured":
+            raise ValueError(f"{where}: unknown field {name!r}")
+    for name, kind in {**fields, **optional}.items():
+        if name not in table:
+            if name in fields:
+                raise ValueError(f"{where}: missing field {name!r}")
+            continue
+        v = table[name]
+        ok = isinstance(v, kind) if kind in (str, bool, list) else isinstance(v, (int, float)) and not isinstance(v, bool)
+        if not ok:
+            raise ValueError(f"{where}: field {name!r} = {v!r} is not a {kind.__name__}")
+        out[name] = float(v) if kind is float else v
+    return out
+
+
+def read_decay_models(text: str, source: str = DECAY_MODELS_FILE) -> dict:
+    """(coefh, diffusion, velocity filter on) -> DecayModel from the TOML text of the decay models."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{source}: {e}") from None
+    models = {}
+    for n, table in enumerate(data.get("model", []), 1):
+        where = f"{source}: model {n}"
+        f = _typed(table, _DECAY_FIELDS, _DECAY_OPTIONAL, where)
+        measured = []
+        for m, run in enumerate(table.get("measured", []), 1):
+            r = _typed(run, _MEASURED_FIELDS, {}, f"{where}, measured run {m}")
+            try:
+                points = tuple((float(x), float(q)) for x, q in r.pop("points"))
+            except (TypeError, ValueError):
+                raise ValueError(f"{where}, measured run {m}: points must be [x, ratio] pairs") from None
+            measured.append(MeasuredDecay(points=points, **r))
+        key = (round(f.pop("coefh"), 3), f.pop("diffusion"), f.pop("velocity_filter"))
+        if key in models:
+            raise ValueError(f"{where}: a second model of coefh {key[0]:g}, {key[1]}, filter {key[2]}")
+        models[key] = DecayModel(measured=tuple(measured), **f)
+    return models
+
+
+def _shipped_decay_models() -> dict:
+    from importlib import resources
+
+    return read_decay_models(resources.files("wavegym").joinpath(DECAY_MODELS_FILE).read_text(encoding="utf-8"),
+                             f"wavegym/{DECAY_MODELS_FILE}")
+
+
+#: (coefh, diffusion, velocity filter on) -> the decay model of those numerics (wavegym/data/decay_models.toml)
+DECAY_MODELS = _shipped_decay_models()
 
 #: the loss of wave height by the farthest probe the resolution is chosen for
 DECAY_BUDGET = 0.05
@@ -564,7 +583,7 @@ def _travel_model(x, T, h, coefh, diffusion, alpha, coefsound, velocity_filter=0
         viscous = math.exp(-rate_per_dp * dp * x / cg)
         outside = tuple(model.outside(dp, x, T, H, h)) if H is not None and basis is not None else ()
         return TravelLoss(numerical * viscous, numerical, viscous, d, basis, model.finest_dp,
-                          None if basis is None else (max(rms, OUTSIDE_RANGE_UNCERTAINTY) if outside else rms),
+                          None if basis is None else (max(rms, model.outside_uncertainty) if outside else rms),
                           outside)
 
     return at

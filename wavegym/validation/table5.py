@@ -158,16 +158,26 @@ def build_scene(spec: CaseSpec):
 
 
 def case_params(spec: CaseSpec, scene=None) -> dict:
-    """What a case's result depends on besides the code: the spec and the scene it expands to."""
+    """What a case's result depends on besides the code: the spec, the scene it expands to, and the tier
+    and dp the planner picks for it (its decay models are data, not hashed code: a refit that moves a
+    case's dp moves its key)."""
+    from ..errors import SceneError
+    from ..plan import plan as make_plan
+
     scene = build_scene(spec) if scene is None else scene
     sd = scene.to_dict()
     sd.pop("source", None)
-    return {"spec": spec.to_dict(), "scene": sd}
+    try:
+        p = make_plan(scene, model=spec.model, dp=spec.dp, duration=spec.duration)
+        planned = {"tier": p.tier, "dp": p.dp}
+    except SceneError as e:  # refused: the run says so with the same error
+        planned = {"refused": str(e)}
+    return {"spec": spec.to_dict(), "scene": sd, "planned": planned}
 
 
 def spec_key(spec: CaseSpec, scene=None) -> tuple[str, str, dict]:
     """(cache key, code version, params) of a spec."""
-    tier = spec.model if spec.model in TIERS else "sph"  # "auto": the SPH code fingerprint covers the planner
+    tier = spec.model if spec.model in TIERS else "sph"  # "auto": the SPH fingerprint covers every tier's code
     version = code_version(tier)
     params = case_params(spec, scene)
     return cache_key(params, version), version, params
