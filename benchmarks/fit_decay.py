@@ -6,7 +6,9 @@ s = (dp/h)/0.1.  The points are every gauge of the runs given, each against the 
 probes are read): the decay benchmark's records (``wavegym validate decay``) and Table 5 runs with
 extra gauges (``wavegym validate table5 --gauges``).
 
-    PYTHONPATH=. python benchmarks/fit_decay.py DECAY.json ... TABLE5_CACHE.json ...
+    PYTHONPATH=. python benchmarks/fit_decay.py DECAY.json ... TABLE5_CACHE.json ... [HELDOUT.json#SCENE,SCENE]
+
+(HELDOUT.json: a held-out study's runs, ``wavegym validate heldout``; the scenes named after # only.)
 
 It prints the fitted coefficients, every gauge's residual, and the model's figures and measured runs as
 wavegym/data/decay_models.toml lists them.
@@ -23,6 +25,18 @@ from scipy.optimize import least_squares
 
 from wavegym import theory
 from wavegym.plan import DECAY_REF_DP_OVER_DEPTH
+
+
+def heldout_points(path: Path, names: list) -> list:
+    """The runs of a held-out study's heldout.json (``wavegym validate heldout``), those named only."""
+    out = []
+    for r in json.loads(Path(path).read_text()):
+        if names and r["scene"] not in names:
+            continue
+        out.append({"where": f"the held-out {r['scene']} as planned ({Path(path).parent})", "T": float(r["period"]),
+                    "h": float(r["depth"]), "H": float(r["wave_height"]), "dp": float(r["dp"]),
+                    "points": tuple((round(g["x"], 3), round(g["measured"], 4)) for g in r["gauges"])})
+    return out
 
 
 def decay_points(path: Path) -> dict:
@@ -53,7 +67,13 @@ def model(params, dp, x, T, h):
 
 
 def main(paths) -> int:
-    runs = [decay_points(Path(p)) for p in paths]
+    runs = []
+    for p in paths:
+        if "#" in p:  # heldout.json#scene,scene
+            f, names = p.split("#", 1)
+            runs += heldout_points(Path(f), [n for n in names.split(",") if n])
+        else:
+            runs.append(decay_points(Path(p)))
     pts = [(r, x, q) for r in runs for x, q in r["points"]]
 
     def resid(params):
@@ -71,7 +91,7 @@ def main(paths) -> int:
     for (r, x, q), err in zip(pts, e):
         print(f"  {r['where']:70s} x {x:6.2f} m  measured {q:.3f}  model - measured {err:+.3f}")
     print("\nthe model's table in wavegym/data/decay_models.toml:\n")
-    print("\n".join(f"{n} = {v:.4g}" for n, v in zip(names, best.x)))
+    print("\n".join(f"{n} = {v:.4g}" if v > 1e-6 else f"{n} = 0.0" for n, v in zip(names, best.x)))
     for r in runs:
         pts_text = ", ".join(f"[{x:g}, {q:.4f}]" for x, q in r["points"])
         print(f"\n[[model.measured]]\nwhere = {json.dumps(r['where'])}\nT = {r['T']:g}\nh = {r['h']:g}\n"

@@ -365,12 +365,11 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     assert f"expected SPH height at 24.6 m: {planmod.travel_loss(p.dp, 24.6, 1.15, 0.4, **own).ratio:.1%}" in \
         " ".join(p.reasons)
     # an explicit coarse dp is told how much of the wave will arrive: the scene's numerics measured 0.699 of
-    # the linear height at 24.6 m with dp 40 mm and 0.907 with 27 mm (docs/validation/sph_filter_harmonic;
-    # the second the fit's largest miss), the T = 1.95 s wave 0.808 at dp 40 mm
+    # the linear height at 24.6 m with dp 40 mm, the T = 1.95 s wave 0.808 (docs/validation/sph_filter_harmonic;
+    # every measured gauge against the model: test_presets.py)
     coarse = plan(scene, dp=0.04)
     expect = planmod.travel_loss(0.04, 24.6, 1.15, 0.4, **own).ratio
     assert expect == pytest.approx(0.699, abs=0.02)
-    assert planmod.travel_loss(0.027, 24.6, 1.15, 0.4, **own).ratio == pytest.approx(0.907, abs=0.04)
     assert planmod.travel_loss(0.04, 24.6, 1.95, 0.4, **own).ratio == pytest.approx(0.808, abs=0.02)
     assert any(f"arrive at 24.6 m with {expect:.0%}" in w for w in coarse.warnings), coarse.warnings
 
