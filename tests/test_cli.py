@@ -34,12 +34,13 @@ def test_plan_json_prints_the_plan(capsys):
     expected = plan(load_scene("kobe_T1.95_A33.0_h0.40"), model="sph")
     for key in ("tier", "dp", "domain_length", "damping_length", "duration", "particles", "est_seconds"):
         assert d[key] == pytest.approx(getattr(expected, key)), key
-    # the wave preset's decay model sizes dp (no H/dp >= 10 inside its measured range): 6.9 wavelengths is past
-    # what any dp keeps 95 % of, so it takes the coarsest dp near the least loss, 18 mm, and says so
-    assert d["tier"] == "sph" and d["dp"] == pytest.approx(0.018)
+    # inside the wave preset's decay model's range no H/dp >= 10: depth/dp >= 20 sets dp (the model keeps
+    # 95 % over the 6.9 wavelengths from coarser), and the plan gives the height the model expects there
+    assert d["tier"] == "sph" and d["dp"] == pytest.approx(0.4 / 20)
     assert not any("H/dp >= 10" in r for r in d["reasons"])
-    assert any("the decay model of these numerics, inside its measured range" in r for r in d["reasons"])
-    assert any("expected SPH height at 24.6 m: 93.4%" in r for r in d["reasons"])
+    assert any(r.startswith("dp = 20 mm: the coarsest that meets depth/dp >= 20") for r in d["reasons"])
+    assert any(f"expected SPH height at 24.6 m: {expected.expected_ratio:.1%}" in r for r in d["reasons"])
+    assert expected.expected_ratio >= 0.95
 
 
 def test_one_default_model_for_the_commands_and_the_env(capsys):

@@ -369,8 +369,9 @@ def test_dp_for_travel_meets_the_budget_and_refines_with_distance():
     # every measured gauge against the model: test_presets.py)
     coarse = plan(scene, dp=0.04)
     expect = planmod.travel_loss(0.04, 24.6, 1.15, 0.4, **own).ratio
-    assert expect == pytest.approx(0.699, abs=0.02)
-    assert planmod.travel_loss(0.04, 24.6, 1.95, 0.4, **own).ratio == pytest.approx(0.808, abs=0.02)
+    rms = planmod.DECAY_MODELS[(1.5, "fourtakas", True)].rms_residual
+    assert expect == pytest.approx(0.699, abs=2 * rms)
+    assert planmod.travel_loss(0.04, 24.6, 1.95, 0.4, **own).ratio == pytest.approx(0.808, abs=2 * rms)
     assert any(f"arrive at 24.6 m with {expect:.0%}" in w for w in coarse.warnings), coarse.warnings
 
 
@@ -448,8 +449,8 @@ def test_a_refit_that_moves_a_cases_dp_moves_its_record_key_and_no_code_fingerpr
     assert params["planned"]["tier"] == "sph" and params["planned"]["dp"] == plan(load_scene(spec.scene),
                                                                                   model="sph").dp
     wave = planmod.DECAY_MODELS[(1.5, "fourtakas", True)]
-    # a model four times as lossy at every dp: the planner sizes the 24.6 m probe finer
-    lossy = dataclasses.replace(wave, d_ref=4 * wave.d_ref, d_floor=4 * wave.d_floor, g_floor=4 * wave.g_floor)
+    # a model twenty times as lossy per wavelength above its floor: the planner sizes the 24.6 m probe finer
+    lossy = dataclasses.replace(wave, d_ref=20 * wave.d_ref)
     monkeypatch.setitem(planmod.DECAY_MODELS, (1.5, "fourtakas", True), lossy)
     key2, version2, params2 = T.spec_key(spec)
     assert params2["planned"]["dp"] < params["planned"]["dp"] and key2 != key
