@@ -25,6 +25,9 @@ OPEN = re.compile(r"<!-- generated: (?P<name>[^ ]*) -->")
 BENCH = "docs/validation/bench"
 LINEAR_TABLE5 = "docs/validation/linear/table5.csv"
 AUTO_TABLE5 = "docs/validation/auto/table5.csv"
+#: the whole tank on the SPH tier with the wave preset, and the dp of its rows the accuracy table quotes (the
+#: planner's for the case: depth/dp 20)
+SPH_TABLE5, SPH_TABLE5_DP_MM = "docs/validation/sph_filter_harmonic/table5.csv", "20"
 DEFAULT_SCENE_RECORD = "docs/validation/decay/scene_default_coefh1.5-settle_coefh1.2-velocity_filter30.json"
 
 
@@ -139,9 +142,14 @@ def accuracy(root: Path) -> str:
     """Table 5 of the reference paper by model: the linear tier, the planner's tier per case, the paper's SPH."""
     lines = ["| model | Kobe cases | mean / max error against the experiment | CPU-s per case (median / max) | "
              "table |", "|---|---|---|---|---|"]
-    for rel, label in ((LINEAR_TABLE5, "the linear tier (first-order Biesel)"),
-                       (AUTO_TABLE5, "the planner's tier per case (`--model auto`)")):
-        n, mean, worst, cpu_med, cpu_max, tiers = _table5_stats(_csv(root, rel))
+    for rel, label, keep in ((LINEAR_TABLE5, "the linear tier (first-order Biesel)", None),
+                             (AUTO_TABLE5, "the planner's tier per case (`--model auto`)", None),
+                             (SPH_TABLE5, f"SPH over the whole tank, dp {SPH_TABLE5_DP_MM} mm (the wave preset)",
+                              SPH_TABLE5_DP_MM)):
+        rows = [r for r in _csv(root, rel) if keep is None or r.get("dp_mm") == keep]
+        if not rows:
+            raise DocsError(f"{rel}: no case at dp {keep} mm")
+        n, mean, worst, cpu_med, cpu_max, tiers = _table5_stats(rows)
         kinds = ", ".join(f"{k} {v}" for k, v in sorted(tiers.items()))
         lines.append(f"| {label} | {n} of 18 ({kinds}) | **{mean:.1f} / {worst:.1f} %** | {_s(cpu_med)} / "
                      f"{_s(cpu_max)} | `{rel.replace('.csv', '.md')}` |")
