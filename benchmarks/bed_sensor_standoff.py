@@ -18,19 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-import wavegym.sph.tank as tank_module
+from sampled_run import first_harmonic, run_reading
+
 from wavegym import theory
 from wavegym.plan import build_model, plan
 from wavegym.scene import load_scene
 
 STANDOFFS_DP = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
 FIT_PERIODS = 4
-
-
-def first_harmonic(t: np.ndarray, y: np.ndarray, omega: float) -> float:
-    a = np.column_stack([np.cos(omega * t), np.sin(omega * t), np.ones_like(t)])
-    c = np.linalg.lstsq(a, y, rcond=None)[0]
-    return math.hypot(c[0], c[1])
 
 
 def main(argv=None) -> int:
@@ -42,22 +37,13 @@ def main(argv=None) -> int:
     model = build_model(p, scene)
     cfg = model.config
     x = next(q.x for q in scene.probes if q.kind == "pressure")
-    rows = []
-    sample = tank_module.SPHTank._sample
 
-    def sample_and_read(self):
-        sample(self)
-        sensor = [self.sensor_pressure(x, 0.0, standoff=s * cfg.dp) for s in STANDOFFS_DP]
-        field = [self.solver.pressure(x, s * cfg.dp) for s in STANDOFFS_DP]
-        rows.append([self.time, self.solver.surface(x, self._dz_probe) - cfg.depth, *sensor, *field])
+    def read(tank):
+        sensor = [tank.sensor_pressure(x, 0.0, standoff=s * cfg.dp) for s in STANDOFFS_DP]
+        field = [tank.solver.pressure(x, s * cfg.dp) for s in STANDOFFS_DP]
+        return [tank.time, tank.solver.surface(x, tank._dz_probe) - cfg.depth, *sensor, *field]
 
-    tank_module.SPHTank._sample = sample_and_read
-    try:
-        model.settle()
-        model.advance(p.duration)
-    finally:
-        tank_module.SPHTank._sample = sample
-    a = np.array(rows)
+    a = run_reading(model, p.duration, read)
     period = scene.waves.period
     omega = 2.0 * math.pi / period
     k = float(theory.wavenumber(period, cfg.depth))

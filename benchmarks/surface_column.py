@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-import wavegym.sph.tank as tank_module
+from sampled_run import first_harmonic, run_reading
+
 from wavegym import theory
 from wavegym.numerics import parse_numerics
 from wavegym.plan import build_model, plan
@@ -39,12 +40,6 @@ FIT_PERIODS = 4
 #: the read-outs' Gaussian width in x (and z) in particle spacings; the wave it smooths by exp(-(k sigma)^2 / 2),
 #: which the implied amplitudes are divided by
 SIGMA_DP = 1.5
-
-
-def first_harmonic(t: np.ndarray, y: np.ndarray, omega: float) -> float:
-    a = np.column_stack([np.cos(omega * t), np.sin(omega * t), np.ones_like(t)])
-    c = np.linalg.lstsq(a, y, rcond=None)[0]
-    return math.hypot(c[0], c[1])
 
 
 def weight(dx: np.ndarray, sigma: float) -> np.ndarray:
@@ -68,16 +63,13 @@ def main(argv=None) -> int:
     model = build_model(p, scene)
     cfg = model.config
     x = next(q.x for q in scene.probes if q.kind == "pressure")
-    rows = []
     sigma = SIGMA_DP * cfg.dp
-    sample = tank_module.SPHTank._sample
 
-    def sample_and_read(self):
-        sample(self)
-        s = self.particles()
+    def read(tank):
+        s = tank.particles()
         f = s["fluid"]
         xf, zf, rho = s["x"][f], s["z"][f], s["rho"][f]
-        vol = self.mass / rho
+        vol = tank.mass / rho
         wx = weight(xf - x, sigma)
         column = float(np.sum(vol * wx)) - cfg.depth
         flux = float(np.sum(vol * wx * s["u"][f]))
@@ -85,25 +77,19 @@ def main(argv=None) -> int:
         for zc in (0.5 * cfg.depth, 0.75 * cfg.depth):
             wk = wx * weight(zf - zc, sigma)
             near.append((float(np.sum(wk * s["u"][f]) / np.sum(wk)), float(np.sum(wk * s["w"][f]) / np.sum(wk))))
-        zs = self.solver.surface(x, self._dz_probe)
-        frac = self.solver._to_host(self.solver._frac).copy()
+        zs = tank.solver.surface(x, tank._dz_probe)
+        frac = tank.solver._to_host(tank.solver._frac).copy()
         # the kernel sum of the water under the surface, out of the surface's reach: the level the gauge's
         # crossing of 1/2 assumes is 1
-        k_in = int((zs - 2.5 * cfg.h) / self._dz_probe)
+        k_in = int((zs - 2.5 * cfg.h) / tank._dz_probe)
         interior = float(np.mean(frac[max(k_in - 4, 0):k_in + 1]))
         half = np.flatnonzero((frac[:-1] >= 0.5 * interior) & (frac[1:] < 0.5 * interior))
         j = int(half[-1])
-        zs_own = (j + (frac[j] - 0.5 * interior) / (frac[j] - frac[j + 1])) * self._dz_probe
-        rows.append([self.time, zs - cfg.depth, column, flux, near[0][0], near[1][1], self.sensor_pressure(x, 0.0),
-                     interior, zs_own - cfg.depth])
+        zs_own = (j + (frac[j] - 0.5 * interior) / (frac[j] - frac[j + 1])) * tank._dz_probe
+        return [tank.time, zs - cfg.depth, column, flux, near[0][0], near[1][1], tank.sensor_pressure(x, 0.0),
+                interior, zs_own - cfg.depth]
 
-    tank_module.SPHTank._sample = sample_and_read
-    try:
-        model.settle()
-        model.advance(p.duration)
-    finally:
-        tank_module.SPHTank._sample = sample
-    a = np.array(rows)
+    a = run_reading(model, p.duration, read)
     T = scene.waves.period
     omega = 2.0 * math.pi / T
     h = cfg.depth
